@@ -1,0 +1,88 @@
+"""From endpoints to configurations: realness, joint angles, the joint-limit rule, m(x).
+
+Conventions (DESIGN.md): an endpoint is real when max |Im x_i| <= 1e-8 · max(1, |x|∞) after
+refinement; q_j = atan2(s_j, c_j) - offset_j; q is within limits when some q + 2πk lies in
+[min, max], and every such representative is its own configuration.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robots import Robot
+from .solve import SolveResult
+from .tracker import ReturnCode
+
+REAL_TOL = 1e-8
+TWO_PI = 2.0 * np.pi
+
+
+def max_imag(x: np.ndarray) -> np.ndarray:
+    return np.abs(x.imag).max(axis=-1)
+
+
+def is_real(x: np.ndarray, tol: float = REAL_TOL) -> np.ndarray:
+    return max_imag(x) <= tol * np.maximum(1.0, np.abs(x).max(axis=-1))
+
+
+def joint_angles(x: np.ndarray, robot: Robot, first: int = 0) -> np.ndarray:
+    """Joint angles q (radians) of ``robot`` whose (c, s) pairs start at unknown ``2*first``."""
+    cols = slice(2 * first, 2 * (first + robot.n))
+    cs = x[..., cols].real
+    return np.arctan2(cs[..., 1::2], cs[..., 0::2]) - robot.offsets_rad
+
+
+def representative_counts(q: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """How many q + 2πk lie in [min, max], per joint."""
+    lo, hi = limits[:, 0], limits[:, 1]
+    k_lo = np.ceil((lo - q) / TWO_PI)
+    k_hi = np.floor((hi - q) / TWO_PI)
+    return np.maximum(0, k_hi - k_lo + 1).astype(np.int64)
+
+
+def first_representative(q: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """The smallest in-limit q + 2πk where one exists, otherwise q wrapped to (-π, π]."""
+    lo = limits[:, 0]
+    rep = q + TWO_PI * np.ceil((lo - q) / TWO_PI)
+    wrapped = np.angle(np.exp(1j * q))
+    return np.where(rep <= limits[:, 1], rep, wrapped)
+
+
+def configuration_weight(q: np.ndarray, robot: Robot) -> np.ndarray:
+    """In-limit configurations a real solution stands for: ∏_j (representatives of q_j)."""
+    return representative_counts(q, robot.limits_rad).prod(axis=-1)
+
+
+@dataclass
+class IKCounts:
+    """Per target: m (in-limit configurations), n_real (real solutions), failed paths."""
+
+    m: np.ndarray  # (T,)
+    n_real: np.ndarray  # (T,)
+    out_of_limits: np.ndarray  # (T,) real solutions with no in-limit representative
+    failed: np.ndarray  # (T,)
+    q: np.ndarray  # (T, S, n) radians, in the limits' representative where one exists
+    real: np.ndarray  # (T, S) bool (successful and real)
+    weight: np.ndarray  # (T, S) in-limit configurations per endpoint (0 when not real)
+    max_imag: np.ndarray  # (T, S) raw, to recount with another threshold
+
+
+def ik_counts(result: SolveResult, robot: Robot, first: int = 0) -> IKCounts:
+    ok = result.codes == ReturnCode.SUCCESS
+    x = result.x[..., 2 * first: 2 * (first + robot.n)]
+    real = ok & is_real(x)
+    q_raw = joint_angles(x, robot)
+    weight = np.where(real, configuration_weight(q_raw, robot), 0)
+    q = first_representative(q_raw, robot.limits_rad)
+    n_real = real.sum(axis=1)
+    return IKCounts(
+        m=weight.sum(axis=1),
+        n_real=n_real,
+        out_of_limits=(real & (weight == 0)).sum(axis=1),
+        failed=result.failed,
+        q=q,
+        real=real,
+        weight=weight,
+        max_imag=max_imag(x),
+    )

@@ -1,0 +1,102 @@
+"""Parameter homotopy: the start solutions at p* tracked to every target parameter point.
+
+``Solver(system).solve(params)`` returns every endpoint with its return code. Two paths of a
+target that land on the same point are marked DUPLICATE (a path jumped). Targets with any
+failed path are re-solved once from a second random start p** with tighter tolerances;
+what still fails is counted in the result, never dropped.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .codegen import kernels_for
+from .start import StartSolution, random_point, start_solution
+from .systems import PolynomialSystem
+from .tracker import ReturnCode, TrackerOptions, track
+
+DUPLICATE_TOL = 1e-7
+
+
+@dataclass
+class SolveResult:
+    x: np.ndarray  # (T, S, n) complex endpoints
+    codes: np.ndarray  # (T, S) int ReturnCode
+    residual: np.ndarray  # (T, S)
+    cond: np.ndarray  # (T, S)
+    steps: np.ndarray  # (T, S)
+    retried: np.ndarray  # (T,) bool: the target was re-solved from p**
+
+    @property
+    def paths(self) -> int:
+        return int(self.codes.size)
+
+    @property
+    def failed(self) -> np.ndarray:
+        """(T,) number of failed paths per target (after the retry)."""
+        return np.count_nonzero(self.codes != ReturnCode.SUCCESS, axis=1)
+
+    def code_counts(self) -> dict[str, int]:
+        values, counts = np.unique(self.codes, return_counts=True)
+        return {ReturnCode(int(v)).name: int(c) for v, c in zip(values, counts)}
+
+
+def mark_duplicates(x: np.ndarray, codes: np.ndarray) -> None:
+    """Set DUPLICATE on every successful endpoint equal to an earlier one of the same target."""
+    n_paths = x.shape[1]
+    scale = 1.0 + np.abs(x).max(axis=2)
+    for j in range(1, n_paths):
+        diff = np.abs(x[:, :j, :] - x[:, j : j + 1, :]).max(axis=2)
+        same = (diff <= DUPLICATE_TOL * scale[:, j : j + 1]) & (codes[:, :j] == ReturnCode.SUCCESS)
+        codes[same.any(axis=1) & (codes[:, j] == ReturnCode.SUCCESS), j] = ReturnCode.DUPLICATE
+
+
+class Solver:
+    """Solves ``system`` at many real (or complex) parameter points by parameter homotopy."""
+
+    def __init__(self, system: PolynomialSystem, seed: int = 0, options: TrackerOptions | None = None,
+                 start: StartSolution | None = None):
+        self.system = system
+        self.seed = seed
+        self.options = options or TrackerOptions()
+        self.kernels = kernels_for(system)
+        self.start = start or start_solution(system, seed)
+        self._retry_start: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def n_paths(self) -> int:
+        return self.start.count
+
+    def _track(self, p_start, starts, params, options):
+        params = np.asarray(params, dtype=np.complex128).reshape(-1, len(self.system.params))
+        data = np.hstack([np.broadcast_to(p_start, params.shape), params])
+        x, info = track(self.kernels.param_homotopy, starts, data, options)
+        codes = info[..., 0].astype(np.int64)
+        mark_duplicates(x, codes)
+        return x, codes, info
+
+    def retry_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start solutions at a second random p**, moved there from p* (complex to complex)."""
+        if self._retry_start is None:
+            rng = np.random.default_rng([self.seed, 0xAE7])
+            p2 = random_point(rng, len(self.system.params))
+            x, codes, _ = self._track(self.start.p_star, self.start.solutions, p2[None, :], self.options.tighter())
+            if np.any(codes != ReturnCode.SUCCESS):
+                raise RuntimeError(f"{self.system.name}: moving start solutions to the retry point failed")
+            self._retry_start = (p2, x[0])
+        return self._retry_start
+
+    def solve(self, params, retry: bool = True) -> SolveResult:
+        x, codes, info = self._track(self.start.p_star, self.start.solutions, params, self.options)
+        retried = np.zeros(codes.shape[0], dtype=bool)
+        bad = np.flatnonzero(np.any(codes != ReturnCode.SUCCESS, axis=1))
+        if retry and bad.size:
+            p2, starts2 = self.retry_start()
+            params = np.asarray(params, dtype=np.complex128).reshape(-1, len(self.system.params))
+            x2, codes2, info2 = self._track(p2, starts2, params[bad], self.options.tighter())
+            better = np.count_nonzero(codes2 != ReturnCode.SUCCESS, axis=1) < np.count_nonzero(codes[bad] != ReturnCode.SUCCESS, axis=1)
+            take = bad[better]
+            x[take], codes[take], info[take] = x2[better], codes2[better], info2[better]
+            retried[bad] = True
+        return SolveResult(x, codes, info[..., 3], info[..., 4], info[..., 1].astype(np.int64), retried)

@@ -1,0 +1,415 @@
+"""Numba predictor-corrector path tracker, batched over (target, start) pairs, parallel over paths.
+
+One compiled tracker serves every system: the homotopy is passed as a first-class function
+of signature ``codegen.HOMOTOPY_SIG``. Per step: an RK4 predictor for dx/dt = -Hx^{-1} Ht
+(its first stage reuses the corrector's last factorisation), a Newton corrector, and a step
+size chosen from the first Newton correction (the predictor's error, O(h^5)). Every endpoint
+is Newton-refined at t = 1 and its residual and condition number are re-evaluated there
+(a converged path is not trusted on the tracker's word alone).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from enum import IntEnum
+
+import numba
+import numpy as np
+from numba import prange, types
+
+from .codegen import HOMOTOPY_TYPE
+
+
+class ReturnCode(IntEnum):
+    SUCCESS = 0
+    SINGULAR = 1  # reached t = 1, but the Jacobian there is numerically singular
+    MIN_STEP = 2  # step size fell below min_step
+    MAX_STEPS = 3
+    DIVERGED = 4  # non-finite values or |x| beyond max_norm
+    RESIDUAL = 5  # refined endpoint still has a large residual ("false success")
+    AT_INFINITY = 6  # projective tracking: the homogenising coordinate went to 0
+    DUPLICATE = 7  # two paths ended at the same point (path jumping); set by the caller
+
+    def is_success(self) -> bool:
+        return self is ReturnCode.SUCCESS
+
+    def is_failure(self) -> bool:
+        return self not in (ReturnCode.SUCCESS, ReturnCode.AT_INFINITY)
+
+
+# plain ints for the compiled code
+_SUCCESS, _SINGULAR, _MIN_STEP_HIT, _MAX_STEPS_HIT, _DIVERGED, _RESIDUAL, _AT_INFINITY = range(7)
+
+
+@dataclass(frozen=True)
+class TrackerOptions:
+    initial_step: float = 0.3
+    min_step: float = 1e-12
+    max_step: float = 1.0
+    max_steps: int = 400
+    predictor_tol: float = 3e-3  # target size of the first Newton correction (relative)
+    corrector_tol: float = 1e-5  # a step is accepted when the Newton update is below this
+    max_corrector_iters: int = 3
+    final_tol: float = 1e-13  # endpoint Newton refinement tolerance (relative)
+    final_iters: int = 6
+    residual_tol: float = 1e-9  # endpoint residual, relative to max(1, |x|)
+    cond_max: float = 1e10  # endpoints with a larger condition number are SINGULAR
+    max_norm: float = 1e8
+    homogeneous_index: int = -1  # >= 0: projective tracking, this coordinate is x0
+    infinity_tol: float = 1e-9  # |x0| / |x| below this (late in the path) means AT_INFINITY
+    predictor: int = 0  # 0: RK4 every step; 1: cubic Hermite from the last two points (RK4 first)
+    max_growth: float = 4.0  # largest step-size increase after an accepted step
+
+    @classmethod
+    def preset(cls, name: str) -> "TrackerOptions":
+        return PRESETS[name]
+
+    def tighter(self) -> "TrackerOptions":
+        """The retry setting: tolerances x0.1, smaller steps, more of them."""
+        return replace(self, predictor_tol=self.predictor_tol * 0.1, corrector_tol=self.corrector_tol * 0.1,
+                       initial_step=self.initial_step * 0.1, max_step=self.max_step * 0.5, max_steps=self.max_steps * 4)
+
+    def as_array(self) -> np.ndarray:
+        return np.array(list(asdict(self).values()), dtype=np.float64)
+
+
+PRESETS = {
+    "default": TrackerOptions(),
+    "fast": TrackerOptions(predictor_tol=1e-2, corrector_tol=1e-4),
+    "conservative": TrackerOptions(predictor_tol=1e-5, corrector_tol=1e-8, initial_step=0.05, max_step=0.1,
+                                   max_growth=2.0, max_steps=4000),
+}
+
+# indices into the options array (the dataclass field order)
+(_INIT_STEP, _MIN_STEP, _MAX_STEP, _MAX_STEPS, _PRED_TOL, _CORR_TOL, _CORR_ITERS, _FINAL_TOL, _FINAL_ITERS,
+ _RES_TOL, _COND_MAX, _MAX_NORM, _HOM_INDEX, _INF_TOL, _PREDICTOR, _MAX_GROWTH) = range(16)
+INFO_FIELDS = ("code", "steps", "t", "residual", "cond")
+
+_jit = dict(cache=True, nogil=True, error_model="numpy", fastmath=False)
+
+
+@numba.njit(types.boolean(types.complex128[:, ::1], types.int64[::1], types.complex128[::1], types.int64), **_jit)
+def lu_factor(A, piv, rdiag, n):
+    """In-place LU with partial pivoting, reciprocal pivots in ``rdiag``; False on a zero pivot."""
+    for k in range(n):
+        best, p = -1.0, k
+        for i in range(k, n):
+            v = abs(A[i, k].real) + abs(A[i, k].imag)
+            if v > best:
+                best, p = v, i
+        piv[k] = p
+        if best == 0.0:
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+        d = A[k, k]
+        inv = d.conjugate() / (d.real * d.real + d.imag * d.imag)
+        rdiag[k] = inv
+        for i in range(k + 1, n):
+            m = A[i, k] * inv
+            A[i, k] = m
+            if m != 0:
+                for j in range(k + 1, n):
+                    A[i, j] -= m * A[k, j]
+    return True
+
+
+@numba.njit(types.void(types.complex128[:, ::1], types.int64[::1], types.complex128[::1], types.complex128[::1],
+                       types.int64), **_jit)
+def lu_solve(LU, piv, rdiag, b, n):
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(n):
+        acc = b[i]
+        for j in range(i):
+            acc -= LU[i, j] * b[j]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= LU[i, j] * b[j]
+        b[i] = acc * rdiag[i]
+
+
+@numba.njit(types.float64(types.complex128[::1], types.int64), **_jit)
+def _norm(v, n):
+    """max_i max(|Re v_i|, |Im v_i|): a norm, cheaper than the modulus."""
+    m = 0.0
+    for i in range(n):
+        a = max(abs(v[i].real), abs(v[i].imag))
+        if a > m or a != a:
+            m = a
+    return m
+
+
+_BUFFERS = (types.complex128[::1], types.complex128[::1], types.complex128[:, :, ::1], types.complex128[:, ::1],
+            types.int64[::1])
+
+
+@numba.njit(types.boolean(HOMOTOPY_TYPE, types.complex128[::1], types.float64, types.complex128[::1], *_BUFFERS,
+                          types.complex128[::1]), **_jit)
+def _velocity(hom, x, t, data, H, Ht, mats, work, piv, out):
+    """out = dx/dt = -Hx^{-1} Ht at (x, t), leaving the LU of Hx in mats[0]; False if singular."""
+    n = x.shape[0]
+    hom(x, t, data, H, mats[0], Ht)
+    if not lu_factor(mats[0], piv, work[6], n):
+        return False
+    for i in range(n):
+        out[i] = -Ht[i]
+    lu_solve(mats[0], piv, work[6], out, n)
+    return True
+
+
+@numba.njit(types.void(HOMOTOPY_TYPE, types.complex128[::1], types.complex128[::1], types.float64[::1],
+                       types.float64[::1], *_BUFFERS), **_jit)
+def _refine(hom, x, data, opts, info, H, Ht, mats, work, piv):
+    """Newton at t = 1, then the residual and 1-norm condition number re-evaluated there."""
+    n = x.shape[0]
+    LU, dx, rdiag = mats[0], work[5], work[6]
+    for _ in range(int(opts[_FINAL_ITERS])):
+        hom(x, 1.0, data, H, LU, Ht)
+        if not lu_factor(LU, piv, rdiag, n):
+            break
+        for i in range(n):
+            dx[i] = H[i]
+        lu_solve(LU, piv, rdiag, dx, n)
+        for i in range(n):
+            x[i] -= dx[i]
+        if _norm(dx, n) <= opts[_FINAL_TOL] * (1.0 + _norm(x, n)):
+            break
+    hom(x, 1.0, data, H, LU, Ht)
+    residual = _norm(H, n)
+    anorm = 0.0
+    for j in range(n):
+        col = 0.0
+        for i in range(n):
+            col += abs(LU[i, j])
+        anorm = max(anorm, col)
+    cond = np.inf
+    if lu_factor(LU, piv, rdiag, n):
+        inv_norm = 0.0
+        for j in range(n):
+            for i in range(n):
+                dx[i] = 0.0
+            dx[j] = 1.0
+            lu_solve(LU, piv, rdiag, dx, n)
+            col = 0.0
+            for i in range(n):
+                col += abs(dx[i])
+            inv_norm = max(inv_norm, col)
+        cond = anorm * inv_norm
+    xnorm = _norm(x, n)
+    info[3] = residual
+    info[4] = cond
+    if residual != residual or xnorm != xnorm or xnorm > opts[_MAX_NORM]:
+        info[0] = _DIVERGED
+    elif cond > opts[_COND_MAX]:
+        info[0] = _SINGULAR
+    elif residual > opts[_RES_TOL] * max(1.0, xnorm):
+        info[0] = _RESIDUAL
+    else:
+        info[0] = _SUCCESS
+
+
+@numba.njit(types.boolean(HOMOTOPY_TYPE, types.complex128[::1], types.float64, types.float64, types.complex128[::1],
+                          *_BUFFERS), **_jit)
+def _rk4(hom, x, t, h, data, H, Ht, mats, work, piv):
+    """RK4 for dx/dt = -Hx^{-1} Ht from (t, x) with k1 = work[0] given; the result goes to work[4]."""
+    n = x.shape[0]
+    k1, k2, k3, k4, xp = work[0], work[1], work[2], work[3], work[4]
+    for i in range(n):
+        xp[i] = x[i] + 0.5 * h * k1[i]
+    if not _velocity(hom, xp, t + 0.5 * h, data, H, Ht, mats, work, piv, k2):
+        return False
+    for i in range(n):
+        xp[i] = x[i] + 0.5 * h * k2[i]
+    if not _velocity(hom, xp, t + 0.5 * h, data, H, Ht, mats, work, piv, k3):
+        return False
+    for i in range(n):
+        xp[i] = x[i] + h * k3[i]
+    if not _velocity(hom, xp, t + h, data, H, Ht, mats, work, piv, k4):
+        return False
+    for i in range(n):
+        xp[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return True
+
+
+@numba.njit(types.void(HOMOTOPY_TYPE, types.complex128[::1], types.complex128[::1], types.float64[::1],
+                       types.float64[::1], *_BUFFERS), **_jit)
+def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
+    """Track one path from t = 0 to 1 in place; ``info`` gets (code, steps, t, residual, cond).
+
+    Buffers: ``mats[0]`` holds the current LU, ``mats[1]`` is scratch; ``work`` rows are
+    k1..k4, the trial point, the Newton update, the reciprocal pivots, a scratch vector,
+    and the previous point and velocity (for the Hermite predictor).
+    """
+    n = x.shape[0]
+    k1, k2, k3, k4, xp, dx, rdiag, scratch = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
+    x_prev, v_prev = work[8], work[9]
+    hermite = opts[_PREDICTOR] == 1.0
+    t_prev = -1.0
+    LU = mats[0]
+    h = opts[_INIT_STEP]
+    min_step, max_step = opts[_MIN_STEP], opts[_MAX_STEP]
+    max_steps = int(opts[_MAX_STEPS])
+    pred_tol, corr_tol = opts[_PRED_TOL], opts[_CORR_TOL]
+    corr_iters = int(opts[_CORR_ITERS])
+    hom_index = int(opts[_HOM_INDEX])
+    t = 0.0
+    steps = 0
+    code = -1
+    if not _velocity(hom, x, t, data, H, Ht, mats, work, piv, k1):
+        code = _SINGULAR
+    while code < 0 and t < 1.0:
+        if steps >= max_steps:
+            code = _MAX_STEPS_HIT
+            break
+        if h < min_step:
+            code = _MIN_STEP_HIT
+            break
+        if t + h > 1.0:
+            h = 1.0 - t
+        steps += 1
+        if hermite and t_prev >= 0.0:
+            # cubic Hermite through (t_prev, x_prev, v_prev), (t, x, k1), evaluated at t + h
+            span = t - t_prev
+            u = 1.0 + h / span
+            u2, u3 = u * u, u * u * u
+            b00, b10 = 2.0 * u3 - 3.0 * u2 + 1.0, (u3 - 2.0 * u2 + u) * span
+            b01, b11 = -2.0 * u3 + 3.0 * u2, (u3 - u2) * span
+            for i in range(n):
+                xp[i] = b00 * x_prev[i] + b10 * v_prev[i] + b01 * x[i] + b11 * k1[i]
+            ok = True
+        else:
+            ok = _rk4(hom, x, t, h, data, H, Ht, mats, work, piv)
+        if not ok:
+            h *= 0.5
+            continue
+        # Newton corrector at t + h: one fresh factorisation, then chord iterations with it
+        t1 = t + h
+        first = 0.0
+        previous = 0.0
+        converged = False
+        for it in range(corr_iters):
+            if it == 0:
+                hom(xp, t1, data, H, LU, Ht)
+                if not lu_factor(LU, piv, rdiag, n):
+                    break
+            else:
+                hom(xp, t1, data, H, mats[1], scratch)
+            for i in range(n):
+                dx[i] = H[i]
+            lu_solve(LU, piv, rdiag, dx, n)
+            for i in range(n):
+                xp[i] -= dx[i]
+            size = _norm(dx, n) / (1.0 + _norm(xp, n))
+            if size != size:
+                break
+            if it == 0:
+                first = size
+            elif size > 0.5 * previous:
+                break  # not contracting: the prediction left the basin
+            previous = size
+            if size < corr_tol:
+                converged = True
+                break
+        if not converged:
+            h *= 0.5
+            continue
+        # accept; the next k1 reuses the corrector's factorisation (taken within the tolerance)
+        t_prev = t
+        t = t1
+        for i in range(n):
+            x_prev[i] = x[i]
+            v_prev[i] = k1[i]
+            x[i] = xp[i]
+            k1[i] = -Ht[i]
+        lu_solve(LU, piv, rdiag, k1, n)
+        xnorm = _norm(x, n)
+        if xnorm > opts[_MAX_NORM] or xnorm != xnorm:
+            code = _DIVERGED
+            break
+        if hom_index >= 0 and t > 0.9 and abs(x[hom_index]) < opts[_INF_TOL] * xnorm:
+            code = _AT_INFINITY
+            break
+        if first > 0.0:
+            h *= min(opts[_MAX_GROWTH], max(0.5, 0.9 * (pred_tol / first) ** (0.25 if hermite else 0.2)))
+        else:
+            h *= opts[_MAX_GROWTH]
+        if h > max_step:
+            h = max_step
+    info[1] = steps
+    info[2] = t
+    if code >= 0:
+        info[0] = code
+        info[3] = np.inf
+        info[4] = np.inf
+        return
+    _refine(hom, x, data, opts, info, H, Ht, mats, work, piv)
+
+
+@numba.njit(
+    types.void(HOMOTOPY_TYPE, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
+               types.complex128[:, ::1], types.float64[:, ::1], types.int64),
+    parallel=True, **_jit,
+)
+def track_batch(hom, starts, data, opts, out_x, out_info, n_chunks):
+    """Paths k = target * S + start for every data row (target) and start point.
+
+    Path k starts at ``starts[k % S]`` with homotopy data ``data[k // S]``; results go to
+    ``out_x[k]`` and ``out_info[k]``. Each path is computed independently, so the result
+    does not depend on the number of threads or chunks.
+    """
+    n_starts, n = starts.shape
+    total = n_starts * data.shape[0]
+    n_chunks = min(total, n_chunks)
+    for chunk in prange(n_chunks):
+        H = np.empty(n, np.complex128)
+        Ht = np.empty(n, np.complex128)
+        mats = np.empty((2, n, n), np.complex128)
+        work = np.empty((10, n), np.complex128)
+        piv = np.empty(n, np.int64)
+        for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
+            x = out_x[k]
+            s = starts[k % n_starts]
+            for i in range(n):
+                x[i] = s[i]
+            track_path(hom, x, data[k // n_starts], opts, out_info[k], H, Ht, mats, work, piv)
+
+
+@numba.njit(
+    types.void(HOMOTOPY_TYPE, types.complex128[:, ::1], types.complex128[:, ::1], types.int64[::1],
+               types.float64[::1], types.float64[:, ::1], types.int64),
+    parallel=True, **_jit,
+)
+def refine_batch(hom, x, data, data_row, opts, out_info, n_chunks):
+    """Newton-refine points x[k] at t = 1 with homotopy data ``data[data_row[k]]``."""
+    total, n = x.shape
+    n_chunks = min(total, n_chunks)
+    for chunk in prange(n_chunks):
+        H = np.empty(n, np.complex128)
+        Ht = np.empty(n, np.complex128)
+        mats = np.empty((2, n, n), np.complex128)
+        work = np.empty((10, n), np.complex128)
+        piv = np.empty(n, np.int64)
+        for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
+            _refine(hom, x[k], data[data_row[k]], opts, out_info[k], H, Ht, mats, work, piv)
+
+
+def chunk_count() -> int:
+    """Work chunks per parallel call: enough for load balance, few enough to amortise set-up."""
+    return 8 * numba.get_num_threads()
+
+
+def track(hom, starts: np.ndarray, data: np.ndarray, options: TrackerOptions) -> tuple[np.ndarray, np.ndarray]:
+    """Track every start under every data row: returns x (T, S, n) and info (T, S, 5)."""
+    starts = np.ascontiguousarray(starts, dtype=np.complex128)
+    data = np.ascontiguousarray(np.atleast_2d(data), dtype=np.complex128)
+    n_targets, (n_starts, n) = data.shape[0], starts.shape
+    out_x = np.empty((n_targets * n_starts, n), np.complex128)
+    out_info = np.empty((n_targets * n_starts, len(INFO_FIELDS)), np.float64)
+    if out_x.shape[0]:
+        track_batch(hom, starts, data, options.as_array(), out_x, out_info, chunk_count())
+    return out_x.reshape(n_targets, n_starts, n), out_info.reshape(n_targets, n_starts, len(INFO_FIELDS))
