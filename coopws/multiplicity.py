@@ -6,6 +6,7 @@ refinement; q_j = atan2(s_j, c_j) - offset_j; q is within limits when some q + 2
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,19 @@ def first_representative(q: np.ndarray, limits: np.ndarray) -> np.ndarray:
     rep = q + TWO_PI * np.ceil((lo - q) / TWO_PI)
     wrapped = np.angle(np.exp(1j * q))
     return np.where(rep <= limits[:, 1], rep, wrapped)
+
+
+def all_representatives(q: np.ndarray, robot: Robot) -> list[tuple[np.ndarray, bool]]:
+    """Every in-limit configuration a real solution q stands for, or [(q wrapped, False)] if none."""
+    limits = robot.limits_rad
+    per_joint = []
+    for j, qj in enumerate(q):
+        k0 = np.ceil((limits[j, 0] - qj) / TWO_PI)
+        k1 = np.floor((limits[j, 1] - qj) / TWO_PI)
+        per_joint.append([qj + TWO_PI * k for k in np.arange(k0, k1 + 1)])
+    if any(not reps for reps in per_joint):
+        return [(np.angle(np.exp(1j * np.asarray(q))), False)]
+    return [(np.array(combo), True) for combo in itertools.product(*per_joint)]
 
 
 def configuration_weight(q: np.ndarray, robot: Robot) -> np.ndarray:

@@ -1,0 +1,84 @@
+"""The Python API the CLI is built on (and that a notebook calls directly).
+
+>>> from coopws import api
+>>> puma = api.load_robot("puma3")
+>>> ik = api.solve_points(puma, [[0.3, 0.2, 0.1]])          # robot-1 IK, m(x) per point
+>>> ik.counts.m
+>>> pf = api.solve_post_failure(puma, [[0.3, 0.2, 0.1]], delta=0.9, a=0.5, segment="3")
+>>> pf.m_f, pf.n_pairs
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .errors import InputError
+from .multiplicity import IKCounts, ik_counts
+from .postfailure import CoupledCounts, PostFailureCounts, coupled, decomposed
+from .robots import Robot, load_robot
+from .solve import SolveResult, Solver
+from .systems import PolynomialSystem, coupled_system, ik_system
+
+__all__ = ["load_robot", "ik_system", "coupled_system", "solver_for", "solve_points", "solve_post_failure",
+           "IKSolution", "check_points"]
+
+
+@lru_cache(maxsize=None)
+def _solver(system: PolynomialSystem, seed: int) -> Solver:
+    return Solver(system, seed)
+
+
+def solver_for(system: PolynomialSystem, seed: int = 0) -> Solver:
+    """One solver (start solve, compiled kernels) per system and seed in this process."""
+    return _solver(system, seed)
+
+
+@dataclass
+class IKSolution:
+    points: np.ndarray
+    result: SolveResult
+    counts: IKCounts
+
+
+def check_points(robot: Robot, points) -> np.ndarray:
+    """Points as a (T, dim) float array, or an InputError naming the bad value."""
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("point", points, "must be numbers") from None
+    pts = np.atleast_2d(pts)
+    if pts.ndim != 2 or pts.shape[1] != robot.dim:
+        raise InputError("point", points, f"{robot.name} needs {robot.dim} coordinates per point")
+    bad = ~np.isfinite(pts).all(axis=1)
+    if bad.any():
+        raise InputError("point", pts[np.argmax(bad)].tolist(), "coordinates must be finite")
+    return pts
+
+
+def solve_points(robot, points, seed: int = 0) -> IKSolution:
+    robot = load_robot(robot)
+    pts = check_points(robot, points)
+    result = solver_for(ik_system(robot), seed).solve(pts)
+    return IKSolution(pts, result, ik_counts(result, robot))
+
+
+def solve_post_failure(robot1, points, delta: float, a: float, segment, robot2=None, yaw2_deg: float = 180.0,
+                       method: str = "decomposed", seed: int = 0, solve_all_real: bool = False
+                       ) -> PostFailureCounts | CoupledCounts:
+    """m_f and n_pairs at points Q for the grasp (δ, a, segment) by ``decomposed`` or ``coupled``."""
+    robot1 = load_robot(robot1)
+    robot2 = load_robot(robot2) if robot2 is not None else robot1
+    pts = check_points(robot1, points)
+    seg = robot1.segment(segment)
+    if method == "coupled":
+        system = coupled_system(robot1, seg.label, robot2, float(yaw2_deg))
+        params = np.hstack([pts, np.full((pts.shape[0], 1), delta), np.full((pts.shape[0], 1), a)])
+        result = solver_for(system, seed).solve(params)
+        return coupled(robot1, robot2, result, holds_nothing=robot1.holds_nothing(seg, a))
+    if method != "decomposed":
+        raise InputError("method", method, "must be 'decomposed' or 'coupled'")
+    ik1 = solve_points(robot1, pts, seed)
+    mask = ik1.counts.real if solve_all_real else None
+    return decomposed(robot1, ik1.counts, seg, delta, a, yaw2_deg, solver_for(ik_system(robot2), seed), robot2, mask)

@@ -1,0 +1,213 @@
+"""The ``coopws`` command line. Bad input: one line on stderr naming the field and value, exit 2."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        self.exit(2, f"coopws: error: {message}\n")
+
+
+def _float(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number (got {text!r})") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{name} must be finite (got {text!r})")
+        return value
+    return parse
+
+
+def _coords(text):
+    return _float("coordinate")(text)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="coopws", description="Workspace multiplicity and fault tolerance of cooperating robot arms.")
+    parser.add_argument("--version", action="version", version=f"coopws {__version__}")
+    verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+
+    verbs.add_parser("robots", help="list the built-in robots", description="List the built-in robots.")
+
+    solve = verbs.add_parser("solve", help="all IK configurations at points (pre- or post-failure)",
+                             description="Solve inverse kinematics at a point (or a CSV of points) by parameter "
+                                         "homotopy. With --delta, --a and --segment: the post-failure counts "
+                                         "m_f and n_pairs with robot 2 grasping robot 1.")
+    solve.add_argument("robot", help="built-in name (see `coopws robots`) or a robot TOML file")
+    solve.add_argument("coords", nargs="*", type=_coords, metavar="X Y [Z]", help="the point (negative values work)")
+    solve.add_argument("--points", type=Path, help="CSV with columns x, y[, z]: one JSON line per row, one batch")
+    _add_failure_args(solve)
+    solve.add_argument("--method", choices=("decomposed", "coupled"), default="decomposed",
+                       help="post-failure method (default: decomposed)")
+    solve.add_argument("--seed", type=int, default=0, help="seed of the random start parameters p*")
+    solve.add_argument("--json", action="store_true", help="print one JSON object per point")
+    return parser
+
+
+def _add_failure_args(p):
+    p.add_argument("--delta", type=_float("--delta"), help="base separation δ (robot 2 at (δ, 0, 0))")
+    p.add_argument("--a", type=_float("--a"), help="grasp position a in [0, 1] along the segment")
+    p.add_argument("--segment", help="grasped segment: a joint number or 'tool'")
+    p.add_argument("--robot2", help="robot 2 (default: robot 1)")
+    p.add_argument("--yaw2", type=_float("--yaw2"), default=180.0, help="robot 2's yaw ψ in degrees (default 180)")
+
+
+def failure_case(args):
+    """(delta, a, segment) when all are given, None when none are; InputError otherwise."""
+    given = {"--delta": args.delta, "--a": args.a, "--segment": args.segment}
+    if all(v is None for v in given.values()):
+        return None
+    missing = [k for k, v in given.items() if v is None]
+    if missing:
+        raise InputError(missing[0], None, "is needed with " + ", ".join(k for k in given if k not in missing))
+    if not 0.0 <= args.a <= 1.0:
+        raise InputError("--a", args.a, "must lie in [0, 1]")
+    return args.delta, args.a, args.segment
+
+
+def read_points(path: Path, dim: int) -> np.ndarray:
+    import pandas as pd
+
+    if not path.is_file():
+        raise InputError("--points", str(path), "no such file")
+    try:
+        frame = pd.read_csv(path)
+    except Exception as exc:  # pandas raises many types for malformed CSV
+        raise InputError("--points", str(path), f"not a readable CSV ({exc.__class__.__name__})") from None
+    cols = ["x", "y", "z"][:dim]
+    missing = [c for c in cols if c not in frame.columns]
+    if missing:
+        raise InputError(f"--points {path}: column", missing[0], f"is missing; needs columns {', '.join(cols)}")
+    values = frame[cols].apply(pd.to_numeric, errors="coerce").to_numpy(float)
+    bad = ~np.isfinite(values).all(axis=1)
+    if bad.any():
+        row = int(np.argmax(bad))
+        raise InputError(f"--points {path}: row {row + 1}", frame.iloc[row][cols].tolist(), "coordinates must be finite numbers")
+    return values
+
+
+def _degrees(q) -> list[float]:
+    return [round(float(v), 10) for v in np.degrees(q)]
+
+
+def cmd_robots(args) -> None:
+    from .robots import builtin_names, load_robot
+
+    for name in builtin_names():
+        robot = load_robot(name)
+        print(f"{name}\t{robot.n} joints, {robot.convention} DH, {'planar' if robot.planar else 'spatial'}\t{robot.source}")
+
+
+def cmd_solve(args) -> None:
+    from . import api
+    from .multiplicity import all_representatives
+
+    robot = api.load_robot(args.robot)
+    if args.points is not None:
+        if args.coords:
+            raise InputError("coords", args.coords, "give either a point or --points, not both")
+        points = read_points(args.points, robot.dim)
+    else:
+        points = api.check_points(robot, [args.coords])
+    case = failure_case(args)
+    if case is None:
+        sol = api.solve_points(robot, points, args.seed)
+        for t, point in enumerate(points):
+            configs = []
+            for s in np.flatnonzero(sol.counts.real[t]):
+                reps = all_representatives(sol.counts.q[t, s], robot)
+                for q, inside in reps:
+                    configs.append({"joints_deg": _degrees(q), "real": True, "within_limits": inside,
+                                    "residual": float(sol.result.residual[t, s])})
+            record = {"robot": robot.name, "point": point.tolist(), "paths": int(sol.counts.q.shape[1]),
+                      "failed_paths": int(sol.counts.failed[t]), "m": int(sol.counts.m[t]),
+                      "n_real": int(sol.counts.n_real[t]), "configurations": configs}
+            _emit(record, args.json)
+        return
+    delta, a, segment = case
+    robot2 = api.load_robot(args.robot2) if args.robot2 else robot
+    if args.method == "coupled":
+        res = api.solve_post_failure(robot, points, delta, a, segment, robot2, args.yaw2, "coupled", args.seed)
+        for t, point in enumerate(points):
+            robot1_list, seen, pairs = [], [], []
+            for s in np.flatnonzero(res.real[t]):
+                q1, q2 = res.q1[t, s], res.q2[t, s]
+                inside = bool(res.weight1[t, s] > 0 and res.weight2[t, s] > 0)
+                pairs.append({"joints_deg": _degrees(q1), "joints2_deg": _degrees(q2),
+                              "grasp_point": _grasp(robot, segment, q1, a), "within_limits": inside})
+                if not any(np.allclose(q1, other, atol=1e-7) for other in seen):
+                    seen.append(q1)
+                    holders = [np.allclose(q1, res.q1[t, k], atol=1e-7) and res.weight1[t, k] > 0 and res.weight2[t, k] > 0
+                               for k in np.flatnonzero(res.real[t])]
+                    robot1_list.append({"joints_deg": _degrees(q1), "within_limits": bool(res.weight1[t, s] > 0),
+                                        "held": bool(any(holders))})
+            _emit({"method": "coupled", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
+                   "n_pairs": int(res.n_pairs[t]), "paths": int(res.real.shape[1]), "failed_paths": int(res.failed[t]),
+                   "robot1": robot1_list, "configurations": pairs}, args.json)
+        return
+    res = api.solve_post_failure(robot, points, delta, a, segment, robot2, args.yaw2, "decomposed", args.seed,
+                                 solve_all_real=True)
+    ik1 = res.ik1
+    rows = np.cumsum(res.solved.ravel()).reshape(res.solved.shape) - 1
+    for t, point in enumerate(points):
+        robot1_list, pairs = [], []
+        for s in np.flatnonzero(ik1.real[t]):
+            inside1 = bool(ik1.weight[t, s] > 0)
+            robot1_list.append({"joints_deg": _degrees(ik1.q[t, s]), "within_limits": inside1,
+                                "held": bool(inside1 and res.m2[t, s] >= 1)})
+            if not res.solved[t, s]:
+                continue
+            r = rows[t, s]
+            for s2 in np.flatnonzero(res.ik2.real[r]):
+                pairs.append({"joints_deg": _degrees(ik1.q[t, s]), "joints2_deg": _degrees(res.ik2.q[r, s2]),
+                              "grasp_point": res.grasp[t, s].tolist(),
+                              "within_limits": bool(inside1 and res.ik2.weight[r, s2] > 0)})
+        paths = int(ik1.q.shape[1]) + int(np.count_nonzero(res.solved[t])) * (res.ik2.q.shape[1] if res.ik2 else 0)
+        _emit({"method": "decomposed", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
+               "n_pairs": int(res.n_pairs[t]), "paths": paths, "failed_paths": int(res.failed[t]),
+               "robot1": robot1_list, "configurations": pairs}, args.json)
+
+
+def _grasp(robot, segment, q1, a) -> list[float]:
+    from .postfailure import grasp_points
+
+    return grasp_points(robot, robot.segment(segment), np.asarray(q1)[None], a)[0].tolist()
+
+
+def _emit(record: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(record), flush=True)
+        return
+    head = {k: v for k, v in record.items() if k not in ("configurations", "robot1")}
+    print("  ".join(f"{k}={v}" for k, v in head.items()))
+    for c in record["configurations"]:
+        print("   ", "  ".join(f"{k}={v}" for k, v in c.items()))
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        {"robots": cmd_robots, "solve": cmd_solve}[args.verb](args)
+    except InputError as exc:
+        print(f"coopws: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

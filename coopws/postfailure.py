@@ -1,0 +1,139 @@
+"""Post-failure multiplicities: joint k of robot 1 swings freely, robot 2 holds segment k at P(a).
+
+Robot 2's base is T_base2 = Tx(δ)·Rz(ψ). For every in-limit robot-1 configuration θ at Q:
+m2(P_θ(a)) = robot 2's in-limit configurations at the grasp point. Two counts (DESIGN.md):
+m_f = #{θ : m2(P_θ) >= 1} (held configurations), n_pairs = Σ_θ m2(P_θ) (arm pairs).
+Computed two ways that must agree: by decomposition (robot-1 IK, then robot-2 IK at each
+grasp point) and through the coupled system of the paper.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .multiplicity import IKCounts, configuration_weight, first_representative, ik_counts, is_real, joint_angles
+from .robots import Robot, Segment
+from .solve import SolveResult, Solver
+from .tracker import ReturnCode
+
+SAME_CONFIGURATION_TOL = 1e-6
+
+
+def to_robot2_frame(points: np.ndarray, delta: float, yaw2_deg: float) -> np.ndarray:
+    """World points in robot 2's base frame: Rz(-ψ)·(P - (δ, 0, 0))."""
+    psi = np.radians(yaw2_deg)
+    c, s = np.cos(psi), np.sin(psi)
+    px, py = points[..., 0] - delta, points[..., 1]
+    out = points.copy()
+    out[..., 0], out[..., 1] = c * px + s * py, -s * px + c * py
+    return out
+
+
+def from_robot2_frame(points: np.ndarray, delta: float, yaw2_deg: float) -> np.ndarray:
+    psi = np.radians(yaw2_deg)
+    c, s = np.cos(psi), np.sin(psi)
+    out = points.copy()
+    out[..., 0] = c * points[..., 0] - s * points[..., 1] + delta
+    out[..., 1] = s * points[..., 0] + c * points[..., 1]
+    return out
+
+
+def grasp_points(robot1: Robot, segment: Segment, q1: np.ndarray, a: float) -> np.ndarray:
+    chain, ee = robot1.chain_points(q1)
+    return robot1.grasp_point(segment, np.float64(a), chain, ee)
+
+
+@dataclass
+class PostFailureCounts:
+    m_f: np.ndarray  # (T,) held robot-1 configurations
+    n_pairs: np.ndarray  # (T,) in-limit (robot 1, robot 2) configuration pairs
+    paths: int  # robot-1 and robot-2 paths this method tracked
+    failed: np.ndarray  # (T,) failed paths (robot 1's and robot 2's)
+    m2: np.ndarray  # (T, S1) robot 2's in-limit configurations at each robot-1 solution's grasp point
+    grasp: np.ndarray  # (T, S1, dim) grasp points in world coordinates
+    solved: np.ndarray  # (T, S1) bool: robot 2 was solved at this grasp point
+    ik1: IKCounts  # robot 1's solutions at Q
+    ik2: IKCounts | None  # robot 2's solutions at the solved grasp points (flattened, in ``solved`` order)
+
+
+def decomposed(robot1: Robot, ik1: IKCounts, segment: Segment, delta: float, a: float, yaw2_deg: float,
+               solver2: Solver, robot2: Robot, solve_mask: np.ndarray | None = None) -> PostFailureCounts:
+    """m_f and n_pairs from robot-1 solutions ``ik1`` (reused across every δ, a, segment).
+
+    Robot 2 is solved at the grasp points of ``solve_mask`` (default: the in-limit robot-1
+    solutions, all that the counts need).
+    """
+    T, S1 = ik1.weight.shape
+    grasp = grasp_points(robot1, segment, ik1.q, a)
+    m2 = np.zeros((T, S1), dtype=np.int64)
+    failed = ik1.failed.copy()
+    solved = (ik1.weight > 0) if solve_mask is None else solve_mask
+    if robot1.holds_nothing(segment, a):
+        solved = np.zeros_like(solved)
+    ik2 = None
+    paths = ik1.weight.size
+    if solved.any():
+        local = to_robot2_frame(grasp[solved], delta, yaw2_deg)
+        # beyond robot 2's rigorous reach bound there is no real solution: nothing to track
+        reachable = np.linalg.norm(local, axis=1) <= robot2.reach() * (1 + 1e-9)
+        result = solver2.solve(local[reachable])
+        paths += result.paths
+        reached = ik_counts(result, robot2)
+        ik2 = _scatter(reached, reachable)
+        m2[solved] = ik2.m
+        np.add.at(failed, np.nonzero(solved)[0], ik2.failed)
+    weight1 = ik1.weight
+    m_f = (weight1 * (m2 >= 1)).sum(axis=1)
+    n_pairs = (weight1 * m2).sum(axis=1)
+    return PostFailureCounts(m_f, n_pairs, paths, failed, m2, grasp, solved, ik1, ik2)
+
+
+def _scatter(counts: IKCounts, rows: np.ndarray) -> IKCounts:
+    """IK counts for every row, with the rows that were not solved empty (m = 0)."""
+    def spread(values, fill):
+        out = np.full((rows.size,) + values.shape[1:], fill, dtype=values.dtype)
+        out[rows] = values
+        return out
+    return IKCounts(spread(counts.m, 0), spread(counts.n_real, 0), spread(counts.out_of_limits, 0),
+                    spread(counts.failed, 0), spread(counts.q, np.nan), spread(counts.real, False),
+                    spread(counts.weight, 0), spread(counts.max_imag, np.inf))
+
+
+@dataclass
+class CoupledCounts:
+    m_f: np.ndarray  # (T,)
+    n_pairs: np.ndarray  # (T,)
+    paths: int
+    failed: np.ndarray  # (T,)
+    q1: np.ndarray  # (T, S, n1) radians
+    q2: np.ndarray  # (T, S, n2)
+    real: np.ndarray  # (T, S)
+    weight1: np.ndarray  # (T, S)
+    weight2: np.ndarray  # (T, S)
+
+
+def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bool = False) -> CoupledCounts:
+    """m_f and n_pairs from the coupled system's endpoints (unknowns: robot 1's pairs, then robot 2's)."""
+    ok = result.codes == ReturnCode.SUCCESS
+    real = ok & is_real(result.x)
+    q1_raw = joint_angles(result.x, robot1)
+    q2_raw = joint_angles(result.x, robot2, first=robot1.n)
+    w1 = np.where(real, configuration_weight(q1_raw, robot1), 0)
+    w2 = np.where(real, configuration_weight(q2_raw, robot2), 0)
+    if holds_nothing:
+        w1 = np.zeros_like(w1)
+    pair = (w1 * w2) > 0
+    n_pairs = (w1 * w2).sum(axis=1)
+    # m_f: distinct robot-1 configurations among the in-limit pairs
+    x1 = result.x[..., : 2 * robot1.n]
+    counted = np.zeros_like(pair)
+    for j in range(x1.shape[1]):
+        seen = np.zeros(pair.shape[0], dtype=bool)
+        if j:
+            diff = np.abs(x1[:, :j] - x1[:, j : j + 1]).max(axis=2)
+            seen = ((diff <= SAME_CONFIGURATION_TOL) & counted[:, :j]).any(axis=1)
+        counted[:, j] = pair[:, j] & ~seen
+    m_f = (w1 * counted).sum(axis=1)
+    return CoupledCounts(m_f, n_pairs, result.paths, result.failed, first_representative(q1_raw, robot1.limits_rad),
+                         first_representative(q2_raw, robot2.limits_rad), real, w1, w2)

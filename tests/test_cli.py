@@ -1,0 +1,86 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+COOPWS = [str(Path(sys.executable).with_name("coopws"))]
+
+
+def run(*args, check=True):
+    proc = subprocess.run(COOPWS + [str(a) for a in args], capture_output=True, text=True)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def test_version_and_robots():
+    assert run("--version").stdout.startswith("coopws ")
+    out = run("robots").stdout
+    assert "planar2" in out and "puma3" in out
+
+
+def test_solve_json_single_point_with_negative_coordinates():
+    record = json.loads(run("solve", "puma3", "-0.3", "0.2", "-0.1", "--json").stdout)
+    assert record["robot"] == "puma3" and record["point"] == [-0.3, 0.2, -0.1]
+    assert record["paths"] == 4 and record["failed_paths"] == 0
+    assert record["n_real"] == len(record["configurations"])
+    assert record["m"] == sum(c["within_limits"] for c in record["configurations"])
+    for c in record["configurations"]:
+        assert set(c) == {"joints_deg", "real", "within_limits", "residual"} and c["residual"] < 1e-12
+
+
+def test_solve_points_csv_keeps_row_order(tmp_path):
+    csv = tmp_path / "points.csv"
+    csv.write_text("x,y\n1,1\n-1.5,0.2\n3,3\n")
+    lines = [json.loads(line) for line in run("solve", "planar2", "--points", csv, "--json").stdout.splitlines()]
+    assert [r["point"] for r in lines] == [[1.0, 1.0], [-1.5, 0.2], [3.0, 3.0]]
+    assert lines[0]["m"] == 2 and lines[2]["n_real"] == 0
+
+
+@pytest.mark.parametrize("method", ["decomposed", "coupled"])
+def test_solve_post_failure(method):
+    args = ["solve", "planar2", "1.2", "0.5", "--delta", "1.606", "--a", "0.406", "--segment", "2", "--method", method, "--json"]
+    record = json.loads(run(*args).stdout)
+    assert record["method"] == method
+    assert record["n_pairs"] == sum(c["within_limits"] for c in record["configurations"])
+    assert record["m_f"] == sum(r["held"] for r in record["robot1"])
+    assert record["paths"] == (4 if method == "coupled" else 2 + 2 * len(record["robot1"]))
+
+
+def test_methods_agree_on_the_cli():
+    base = ["solve", "puma3", "0.2", "0.4", "0.1", "--delta", "0.9", "--a", "0.5", "--segment", "3", "--json"]
+    dec = json.loads(run(*base).stdout)
+    cou = json.loads(run(*base, "--method", "coupled").stdout)
+    assert (dec["m_f"], dec["n_pairs"]) == (cou["m_f"], cou["n_pairs"])
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["solve", "nosuchrobot", "1", "1"], "robot"),
+        (["solve", "planar2", "1"], "point"),
+        (["solve", "planar2", "1", "abc"], "coordinate"),
+        (["solve", "planar2", "1", "1", "--delta", "1"], "--a"),
+        (["solve", "puma3", "0.1", "0.1", "0.1", "--delta", "1", "--a", "0.5", "--segment", "1"], "segment"),
+        (["solve", "puma3", "0.1", "0.1", "0.1", "--delta", "1", "--a", "1.5", "--segment", "3"], "--a"),
+        (["solve", "planar2", "--points", "/nonexistent.csv"], "--points"),
+        (["solve", "planar2", "1", "1", "--method", "magic"], "--method"),
+        (["frobnicate"], "frobnicate"),
+    ],
+)
+def test_bad_arguments_give_one_line_and_exit_2(args, needle):
+    proc = run(*args, check=False)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_bad_robot_file_on_the_cli(tmp_path):
+    bad = tmp_path / "arm.toml"
+    bad.write_text('convention = "standard"\n[[joints]]\nalpha_deg = 0\na = 1\nd = 0\nmin_deg = 10\nmax_deg = -10\n')
+    proc = run("solve", bad, "1", "0", check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "joint 1, field min_deg" in proc.stderr and str(bad) in proc.stderr

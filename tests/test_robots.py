@@ -1,0 +1,97 @@
+import numpy as np
+import pytest
+
+from coopws.errors import InputError
+from coopws.robots import load_robot, parse_robot
+
+PUMA_STANDARD = """
+name = "puma3-standard"
+convention = "standard"
+source = "the paper's PUMA rewritten in standard DH"
+[[joints]]
+alpha_deg = -90.0
+a = 0.0
+d = 0.0
+min_deg = -160.0
+max_deg = 160.0
+[[joints]]
+alpha_deg = 0.0
+a = 0.4318
+d = 0.2435
+min_deg = -225.0
+max_deg = 45.0
+[[joints]]
+alpha_deg = 90.0
+a = -0.0203
+d = -0.0934
+min_deg = -45.0
+max_deg = 225.0
+[tool]
+alpha_deg = 0.0
+a = 0.0
+d = 0.4331
+"""
+
+
+def test_puma_standard_and_modified_dh_agree():
+    modified = load_robot("puma3")
+    standard = parse_robot(PUMA_STANDARD, "puma_std.toml")
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, (500, 3))
+    chain_m, ee_m = modified.chain_points(q)
+    chain_s, ee_s = standard.chain_points(q)
+    np.testing.assert_allclose(ee_m, ee_s, atol=1e-14)
+    np.testing.assert_allclose(chain_m, chain_s, atol=1e-14)
+    assert [s.label for s in modified.segments()] == ["2", "3", "tool"]
+    np.testing.assert_allclose([s.length for s in modified.segments()], [0.4957252, 0.0955806, 0.4331], atol=1e-6)
+
+
+def test_puma_forward_kinematics_known_pose():
+    puma = load_robot("puma3")
+    chain, ee = puma.chain_points(np.zeros(3))
+    np.testing.assert_allclose(ee, [0.4318 - 0.0203, 0.2435 - 0.0934, 0.4331], atol=1e-15)
+    np.testing.assert_allclose(chain[2], [0.4318, 0.2435, 0.0], atol=1e-15)
+    q = np.random.default_rng(1).uniform(-np.pi, np.pi, (200000, 3))
+    assert np.linalg.norm(puma.fk(q), axis=1).max() < 0.8783  # reach 0.878 m, inside the paper's box
+
+
+def test_planar_forward_kinematics():
+    arm = load_robot("planar2")
+    np.testing.assert_allclose(arm.fk(np.radians([0.0, 90.0])), [1.0, 1.0], atol=1e-15)
+    np.testing.assert_allclose(arm.fk(np.radians([90.0, 0.0])), [0.0, 2.0], atol=1e-15)
+    chain, ee = arm.chain_points(np.radians([30.0, 0.0]))
+    assert chain.shape == (3, 2)
+    assert [s.label for s in arm.segments()] == ["1", "2"]
+
+
+def test_grasp_on_the_failed_axis_holds_nothing():
+    puma = load_robot("puma3")
+    assert puma.holds_nothing(puma.segment("3"), 0.0)
+    assert not puma.holds_nothing(puma.segment("3"), 0.5)
+    with pytest.raises(InputError, match="no graspable segment"):
+        puma.segment("1")
+
+
+GOOD_JOINT = "[[joints]]\nalpha_deg = 0.0\na = 1.0\nd = 0.0\nmin_deg = -90.0\nmax_deg = 90.0\n"
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ('convention = "standard"\n' + GOOD_JOINT + "colour = 1\n", "field colour"),
+        ('convention = "standard"\n' + GOOD_JOINT.replace("a = 1.0", 'a = "one"'), "joint 1, field a"),
+        ('convention = "standard"\n' + GOOD_JOINT + GOOD_JOINT.replace("min_deg = -90.0", "min_deg = 100.0"), "joint 2, field min_deg"),
+        ('convention = "standard"\nplanar = true\n' + GOOD_JOINT.replace("alpha_deg = 0.0", "alpha_deg = 90.0"), "joint 1, field alpha_deg"),
+        ('convention = "standard"\nplanar = true\n' + GOOD_JOINT.replace("d = 0.0", "d = 0.1"), "joint 1, field d"),
+        ('convention = "standard"\n', "joints"),
+        ('convention = "craig"\n' + GOOD_JOINT, "convention"),
+        ('convention = "standard"\n' + GOOD_JOINT.replace("max_deg = 90.0\n", ""), "field max_deg"),
+        ("convention = [\n", "not valid TOML"),
+    ],
+)
+def test_bad_robot_files_name_file_row_and_field(text, needle):
+    with pytest.raises(InputError) as err:
+        parse_robot(text, "bad.toml")
+    message = str(err.value)
+    assert message.startswith("bad.toml")
+    assert needle in message
+    assert "\n" not in message

@@ -1,0 +1,161 @@
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numba
+import numpy as np
+import pytest
+
+from coopws import api
+from coopws.multiplicity import ik_counts
+from coopws.robots import load_robot
+from coopws.solve import Solver
+from coopws.start import TOTAL_DEGREE_OPTIONS, distinct, solve_total_degree, start_solution
+from coopws.systems import coupled_system, ik_system
+from coopws.tracker import ReturnCode, TrackerOptions
+
+from . import oracles
+
+PLANAR, PUMA = load_robot("planar2"), load_robot("puma3")
+
+
+@pytest.mark.parametrize(
+    "system, expected",
+    [
+        (ik_system(PLANAR), (2, 16)),
+        (ik_system(PUMA), (4, 144)),
+        (coupled_system(PLANAR, "2", PLANAR, 180.0), (4, 256)),
+        (coupled_system(PUMA, "3", PUMA, 0.0), (16, 20736)),
+    ],
+    ids=["planar-ik", "puma-ik", "planar-coupled", "puma-coupled-seg3"],
+)
+def test_start_solve_counts_and_second_independent_solve(system, expected):
+    start = start_solution(system, seed=0, use_cache=False)
+    assert (start.count, start.stats["paths"]) == expected
+    assert start.stats["nonsingular_solutions"] == expected[0]  # the total-degree run alone found them all
+    # an independent total-degree run (other gamma, other patch) at the same p* finds the same set
+    again, stats = solve_total_degree(system, start.p_star, np.random.default_rng(12345), TOTAL_DEGREE_OPTIONS)
+    assert again.shape[0] == expected[0]
+    merged = np.vstack([start.solutions, again])
+    assert distinct(merged).size == expected[0]
+
+
+def _oracle_m(robot, points, oracle):
+    q, margin = oracle(points)
+    limits = [[j.min_deg, j.max_deg] for j in robot.joints]
+    exists = ~np.isnan(q[..., 0])
+    inside = exists & oracles.in_limits(np.nan_to_num(q), limits)
+    # distance of each oracle solution to the nearest joint limit (radians)
+    lim = np.radians(limits)
+    d = np.abs(((np.nan_to_num(q)[..., None] - lim[None, None]) + np.pi) % (2 * np.pi) - np.pi).min(axis=(-1, -2))
+    near_limit = np.where(exists, d, np.inf).min(axis=1)
+    return inside.sum(axis=1), margin, near_limit
+
+
+@pytest.mark.parametrize("robot, half, oracle", [(PLANAR, 2.0, oracles.planar2), (PUMA, 0.9, oracles.puma3)],
+                         ids=["planar2", "puma3"])
+def test_multiplicity_matches_closed_form_on_uniform_samples(robot, half, oracle):
+    points = np.random.default_rng(2024).uniform(-half, half, (10_000, robot.dim))
+    sol = api.solve_points(robot, points)
+    m_oracle, margin, near_limit = _oracle_m(robot, points, oracle)
+    mismatch = np.flatnonzero(sol.counts.m != m_oracle)
+    assert mismatch.size <= 1  # >= 99.99 %
+    for t in mismatch:  # every mismatch explained: at a limit or a singular configuration
+        assert margin[t] < 1e-6 or near_limit[t] < 1e-6, (points[t], sol.counts.m[t], m_oracle[t])
+    # FK residual of every real configuration
+    real = sol.counts.real
+    targets = np.broadcast_to(points[:, None, :], real.shape + (robot.dim,))[real]
+    assert np.abs(robot.fk(sol.counts.q[real]) - targets).max() <= 1e-9
+    assert sol.counts.failed.sum() == 0
+
+
+def test_oracle_is_not_trivially_agreeing():
+    """The comparison above can fail: a perturbed arm gives different counts."""
+    points = np.random.default_rng(5).uniform(-0.9, 0.9, (2000, 3))
+    m_oracle, _, _ = _oracle_m(PUMA, points, oracles.puma3)
+    assert 0 < m_oracle.mean() < 4
+    shifted = api.solve_points(PUMA, points + np.array([0.05, 0.0, 0.0])).counts.m
+    assert np.count_nonzero(shifted != m_oracle) > 50
+
+
+@pytest.mark.parametrize(
+    "robot, half, segment, delta, a",
+    [(PLANAR, 2.0, "2", 1.606, 0.406), (PLANAR, 2.0, "1", 1.87, 1.0), (PUMA, 0.9, "3", 0.9, 0.5),
+     (PUMA, 0.9, "tool", 0.6, 0.3), (PUMA, 0.9, "2", 0.84, 0.9)],
+)
+def test_coupled_equals_decomposed(robot, half, segment, delta, a):
+    points = np.random.default_rng(7).uniform(-half, half, (1000, robot.dim))
+    dec = api.solve_post_failure(robot, points, delta, a, segment, method="decomposed")
+    cou = api.solve_post_failure(robot, points, delta, a, segment, method="coupled")
+    ok = (dec.failed == 0) & (cou.failed == 0)
+    assert ok.mean() > 0.995
+    np.testing.assert_array_equal(dec.n_pairs[ok], cou.n_pairs[ok])
+    np.testing.assert_array_equal(dec.m_f[ok], cou.m_f[ok])
+    assert dec.n_pairs.sum() > 0 and dec.m_f.sum() > 0
+
+
+def test_serial_and_parallel_give_identical_results():
+    points = np.random.default_rng(11).uniform(-0.9, 0.9, (3000, 3))
+    solver = Solver(ik_system(PUMA), seed=0)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        serial = solver.solve(points)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        parallel = solver.solve(points)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(serial.x, parallel.x)
+    np.testing.assert_array_equal(serial.codes, parallel.codes)
+
+
+@pytest.mark.parametrize("robot, q_deg", [(PLANAR, [0.0, 90.0]), (PUMA, [0.0, -90.0, 90.0]), (PUMA, [90.0, 0.0, 0.0])])
+def test_configurations_with_exact_zero_coordinates_are_found(robot, q_deg):
+    q = np.radians(q_deg)
+    point = robot.fk(q)
+    sol = api.solve_points(robot, point[None])
+    found = sol.counts.q[0][sol.counts.real[0]]
+    assert np.abs(found - q).max(axis=1).min() < 1e-9
+
+
+def test_failed_paths_are_counted_not_dropped():
+    # the origin is a singular target for the planar arm (a circle of solutions with q2 = 180°)
+    sol = api.solve_points(PLANAR, [[0.0, 0.0], [1.0, 1.0]])
+    assert sol.counts.failed[0] > 0
+    assert sol.counts.failed[1] == 0 and sol.counts.m[1] == 2
+    assert sol.result.retried[0]
+    codes = sol.result.codes[0]
+    assert all(ReturnCode(c) in ReturnCode for c in codes)
+
+
+def test_presets_agree():
+    points = np.random.default_rng(9).uniform(-0.9, 0.9, (2000, 3))
+    reference = api.solve_points(PUMA, points).counts.m
+    for name in ("fast", "conservative"):
+        solver = Solver(ik_system(PUMA), options=TrackerOptions.preset(name))
+        np.testing.assert_array_equal(ik_counts(solver.solve(points), PUMA).m, reference)
+    hermite = Solver(ik_system(PUMA), options=TrackerOptions(predictor=1))
+    np.testing.assert_array_equal(ik_counts(hermite.solve(points), PUMA).m, reference)
+
+
+def test_second_run_compiles_nothing(tmp_path):
+    script = textwrap.dedent("""
+        import json, numpy as np
+        from coopws import api, tracker
+        from coopws.codegen import kernels_for
+        from coopws.systems import ik_system
+        robot = api.load_robot("planar2")
+        api.solve_points(robot, [[1.0, 1.0]])
+        k = kernels_for(ik_system(robot))
+        fns = [tracker.track_batch, tracker.refine_batch, k.param_homotopy, k.total_degree_homotopy]
+        print(json.dumps([sum(f.stats.cache_misses.values()) for f in fns]))
+    """)
+    env = {**os.environ, "COOPWS_CACHE": str(tmp_path / "cache")}
+    runs = [subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+            for _ in range(2)]
+    second = json.loads(runs[1].stdout.strip().splitlines()[-1])
+    assert second == [0, 0, 0, 0]
+    first = json.loads(runs[0].stdout.strip().splitlines()[-1])
+    assert sum(first[2:]) > 0  # the kernels were compiled on the first run

@@ -1,0 +1,82 @@
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from coopws.codegen import kernels_for
+from coopws.robots import load_robot
+from coopws.systems import coupled_system, ik_system
+
+REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paramotopy_roboinput.para"
+
+
+def _reference_equations():
+    lines = REFERENCE.read_text().splitlines()
+    n_eq = int(lines[0].split()[0])
+    names = "s1 c1 s2 c2 s3 c3 s4 c4 s5 c5 s6 c6 a delta x y z"
+    local = {n: sp.Symbol(n) for n in names.split()}
+    return [sp.expand(sp.sympify(line.replace("^", "**"), locals=local)) for line in lines[1 : 1 + n_eq]]
+
+
+def _max_coefficient_gap(p, q, gens):
+    diff = sp.Poly(sp.expand(p - q), *gens)
+    return max((abs(float(c)) for c in diff.coeffs()), default=0.0)
+
+
+@pytest.mark.skipif(not REFERENCE.exists(), reason="the paper's Paramotopy input is not beside the repository")
+def test_coupled_puma_segment3_is_the_papers_paramotopy_system():
+    puma = load_robot("puma3")
+    ours = coupled_system(puma, "3", puma, 0.0)
+    reference = _reference_equations()
+    assert len(ours.equations) == len(reference) == 12
+    gens = ours.unknowns + ours.params
+    unmatched = list(range(len(reference)))
+    for eq in ours.equations:
+        match = [i for i in unmatched if min(_max_coefficient_gap(eq, reference[i], gens),
+                                             _max_coefficient_gap(eq, -reference[i], gens)) <= 1e-12]
+        assert match, f"no reference equation matches {eq}"
+        unmatched.remove(match[0])
+    assert not unmatched
+
+
+def test_total_degrees():
+    planar, puma = load_robot("planar2"), load_robot("puma3")
+    assert ik_system(planar).total_degree == 16
+    assert ik_system(puma).total_degree == 144
+    assert coupled_system(planar, "2", planar, 180.0).total_degree == 256
+    assert coupled_system(puma, "3", puma, 180.0).total_degree == 20736
+
+
+def test_planar_coupled_system_is_the_papers_equation_4():
+    planar = load_robot("planar2")
+    system = coupled_system(planar, "2", planar, 0.0)
+    c1, s1, c2, s2, c3, s3, c4, s4, x, y, delta, a = sp.symbols("c1 s1 c2 s2 c3 s3 c4 s4 x y delta a")
+    paper = [a * c1 * c2 - a * s1 * s2 + c1 - (c3 * c4 - s3 * s4 + c3 + delta),
+             a * s1 * c2 + a * c1 * s2 + s1 - (s3 * c4 + c3 * s4 + s3),
+             c1 * c2 - s1 * s2 + c1 - x, s1 * c2 + c1 * s2 + s1 - y]
+    for ours, theirs in zip(system.equations[:4], paper):
+        assert sp.expand(ours - theirs) == 0
+
+
+def test_generated_kernels_match_sympy():
+    puma = load_robot("puma3")
+    system = coupled_system(puma, "tool", puma, 180.0)
+    kernels = kernels_for(system)
+    rng = np.random.default_rng(3)
+    n, npar = system.n, len(system.params)
+    x = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    p0 = rng.standard_normal(npar) + 1j * rng.standard_normal(npar)
+    p1 = rng.standard_normal(npar)
+    t = 0.37
+    H, Hx, Ht = np.empty(n, complex), np.empty((n, n), complex), np.empty(n, complex)
+    kernels.param_homotopy(x, t, np.concatenate([p0, p1]), H, Hx, Ht)
+    F = sp.Matrix(system.equations)
+    args = list(system.unknowns) + list(system.params)
+    p = (1 - t) * p0 + t * p1
+    values = dict(zip(args, list(x) + list(p)))
+    np.testing.assert_allclose(H, np.array(F.subs(values), dtype=complex).ravel(), rtol=1e-12, atol=1e-12)
+    Jx = np.array(F.jacobian(system.unknowns).subs(values), dtype=complex)
+    np.testing.assert_allclose(Hx, Jx, rtol=1e-12, atol=1e-12)
+    Jp = np.array(F.jacobian(system.params).subs(values), dtype=complex)
+    np.testing.assert_allclose(Ht, Jp @ (p1 - p0), rtol=1e-12, atol=1e-12)
