@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="post-failure method (default: decomposed)")
     solve.add_argument("--seed", type=int, default=0, help="seed of the random start parameters p*")
     solve.add_argument("--json", action="store_true", help="print one JSON object per point")
+    from .study_cli import add_study_verbs
+    add_study_verbs(verbs, _add_failure_args, _float)
     return parser
 
 
@@ -180,6 +182,15 @@ def cmd_solve(args) -> None:
                "robot1": robot1_list, "configurations": pairs}, args.json)
 
 
+def cmd_view(args) -> None:
+    from .viewer import ViewerApp
+
+    app = ViewerApp(args.robot, args.coords, failure_case(args), args.robot2, args.yaw2, args.study, args.port)
+    print(f"coopws view: serving {app.url} (Ctrl-C stops)", flush=True)
+    app.serve_forever()
+    print("coopws view: stopped", flush=True)
+
+
 def _grasp(robot, segment, q1, a) -> list[float]:
     from .postfailure import grasp_points
 
@@ -200,7 +211,8 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        {"robots": cmd_robots, "solve": cmd_solve}[args.verb](args)
+        from .study_cli import handlers
+        {"robots": cmd_robots, "solve": cmd_solve, **handlers()}[args.verb](args)
     except InputError as exc:
         print(f"coopws: error: {exc}", file=sys.stderr)
         return 2

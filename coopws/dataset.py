@@ -1,0 +1,303 @@
+"""Study datasets: chunked, resumable, content-addressed; parquet tables plus metadata.json.
+
+``precompute(study, out)`` writes ``out/<name>-<digest>/``. Each work unit's result is an
+``.npz`` under ``chunks/`` written atomically, so a killed run loses nothing and a rerun
+skips what is done. The tables are reduced from the chunks in a fixed order, so the
+dataset does not depend on how (or where, or in how many runs) the units were computed.
+``metadata.json`` is written last: a dataset without it is unfinished.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import socket
+import time
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .errors import InputError
+from .measures import convergence, estimate, omega_values, optimum_and_ties, wcap_values
+from .study import Study, compute_map_unit, compute_samples_unit, map_grids, sample_points
+
+COUNTS = {"held": "m_f", "pairs": "n_pairs"}
+TABLES = ("samples", "wcap", "wf", "omega", "optimum", "maps", "convergence")
+
+
+def units(study: Study) -> list[tuple[str, int, np.ndarray]]:
+    """(kind, index, points) for every work unit, in a fixed order."""
+    points, _ = sample_points(study)
+    size = study.chunk_size
+    out = [("samples", k, points[i : i + size]) for k, i in enumerate(range(0, points.shape[0], size))]
+    if study.map_cells or study.slices or len(study.box) == 2:
+        grid = np.vstack([g["points"] for g in map_grids(study)])
+        out += [("maps", k, grid[i : i + size]) for k, i in enumerate(range(0, grid.shape[0], size))]
+    return out
+
+
+def run_unit(study: Study, kind: str, points: np.ndarray) -> dict:
+    began = time.perf_counter()
+    result = (compute_samples_unit if kind == "samples" else compute_map_unit)(study, points)
+    result["seconds"] = np.array(time.perf_counter() - began)
+    return result
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def _chunk_path(directory: Path, kind: str, index: int) -> Path:
+    return directory / "chunks" / f"{kind}_{index:05d}.npz"
+
+
+def check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".probe{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError("--out", str(out), f"not writable ({exc.strerror})") from None
+
+
+def precompute(study: Study, out: Path, workers: int | None = None, scheduler: str | None = None,
+               quiet: bool = False) -> Path:
+    """Compute (or finish) the study's dataset under ``out``; returns its directory."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    check_writable(out)
+    directory = out / study.dataset_name
+    (directory / "chunks").mkdir(parents=True, exist_ok=True)
+    if (directory / "metadata.json").exists():
+        return directory
+    began = time.perf_counter()
+    todo = [(kind, k, pts) for kind, k, pts in units(study) if not _chunk_path(directory, kind, k).exists()]
+    total = sum(p.shape[0] for _, _, p in todo)
+    bar = tqdm(total=total, unit="pt", disable=quiet, desc=study.name, dynamic_ncols=True)
+    stats = {"paths": 0, "failed": 0}
+    start_clock = time.perf_counter()
+
+    def store(kind, k, result):
+        _atomic_write(_chunk_path(directory, kind, k), lambda tmp: np.savez(tmp.open("wb"), **result))
+        stats["paths"] += int(result.get("paths", 0))
+        stats["failed"] += int(result["failed1"].sum()) + int(result.get("failed2", np.zeros(1)).sum()) + \
+            int(result.get("failed_f", np.zeros(1)).sum())
+        bar.update(result["m1"].shape[0])
+        elapsed = max(time.perf_counter() - start_clock, 1e-9)
+        bar.set_postfix(paths_per_s=f"{stats['paths'] / elapsed:.3g}", failed=stats["failed"])
+
+    if scheduler is None:
+        if workers:
+            import numba
+            numba.set_num_threads(max(1, min(workers, numba.config.NUMBA_NUM_THREADS)))
+        _warm_up(study)
+        for kind, k, pts in todo:
+            store(kind, k, run_unit(study, kind, pts))
+    else:
+        _run_dask(study, todo, scheduler, workers, store)
+    bar.close()
+    _reduce(study, directory, time.perf_counter() - began)
+    return directory
+
+
+def _warm_up(study: Study) -> None:
+    """Start solves before the progress bar starts (they are cached on disk per system and seed)."""
+    from . import api
+    from .systems import ik_system
+
+    api.solver_for(ik_system(study.r1), study.seed)
+    api.solver_for(ik_system(study.r2), study.seed)
+
+
+def _run_dask(study, todo, scheduler, workers, store) -> None:
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        cluster = None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError("--scheduler", scheduler, f"cannot reach the Dask scheduler ({exc.__class__.__name__})") from None
+    try:
+        futures = {client.submit(run_unit, study, kind, pts, pure=False): (kind, k) for kind, k, pts in todo}
+        for future in as_completed(futures):
+            kind, k = futures[future]
+            store(kind, k, future.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _load_chunks(directory: Path, study: Study, kind: str) -> dict[str, np.ndarray]:
+    parts = [np.load(_chunk_path(directory, kind, k)) for kk, k, _ in units(study) if kk == kind]
+    if not parts:
+        return {}
+    keys = parts[0].files
+    stacked = {}
+    for key in keys:
+        arrays = [p[key] for p in parts]
+        stacked[key] = np.concatenate(arrays) if arrays[0].ndim and key not in ("failed2", "failed_f") else np.stack(arrays)
+    return stacked
+
+
+def _reduce(study: Study, directory: Path, seconds: float) -> None:
+    from . import api
+    from .systems import ik_system
+
+    data = _load_chunks(directory, study, "samples")
+    points, replicate = sample_points(study)
+    rep = replicate if study.sampler == "sobol" else None
+    V = study.volume
+    m1 = data["m1"].astype(np.int64)
+    cols = ["x", "y", "z"][: points.shape[1]]
+    samples = pd.DataFrame(points, columns=cols)
+    samples["replicate"] = replicate
+    samples["m1"], samples["out1"], samples["failed1"] = data["m1"], data["out1"], data["failed1"]
+
+    W1, W1_se = estimate(m1, V, rep)
+    cap = wcap_values(m1, data["m2"].astype(np.int64))  # (N, Y, D)
+    wcap_rows = []
+    cap_est = {k: estimate(v, V, rep) for k, v in cap.items()}
+    diff_value, diff_se = estimate(m1[:, None, None] - cap["wcap"], V, rep)
+    for y, yaw in enumerate(study.yaw2_deg):
+        for d, delta in enumerate(study.delta):
+            row = {"yaw2": yaw, "delta": delta, "W1": float(W1), "W1_se": float(W1_se),
+                   "W1_minus_wcap": float(diff_value[y, d]), "W1_minus_wcap_se": float(diff_se[y, d])}
+            for k, (value, se) in cap_est.items():
+                row[k], row[f"{k}_se"] = float(value[y, d]), float(se[y, d])
+            wcap_rows.append(row)
+
+    wf_rows = []
+    est = {name: estimate(data[col].astype(np.int64), V, rep) for name, col in (("wf", "m_f"), ("wf_pairs", "n_pairs"))}
+    failed_f = data["failed_f"].sum(axis=0)
+    for y, yaw in enumerate(study.yaw2_deg):
+        for d, delta in enumerate(study.delta):
+            for k, a in enumerate(study.a):
+                for g, seg in enumerate(study.segments):
+                    row = {"yaw2": yaw, "delta": delta, "a": a, "segment": seg, "failed_paths": int(failed_f[y, d, k, g])}
+                    for name, (value, se) in est.items():
+                        row[name], row[f"{name}_se"] = float(value[y, d, k, g]), float(se[y, d, k, g])
+                    wf_rows.append(row)
+
+    omega_rows, optimum_rows = [], []
+    for count, col in COUNTS.items():
+        counts = data[col].astype(np.int64)  # (N, Y, D, A, G)
+        for lam in study.lam:
+            for g, seg in enumerate(study.segments):
+                # Ω over (ψ, δ, a): wcap per (ψ, δ) broadcast over a
+                per_sample = omega_values(lam, counts[..., g].reshape(counts.shape[0], -1, counts.shape[3]), m1,
+                                          cap["wcap"].reshape(counts.shape[0], -1))
+                value, se, best, tied, dse = optimum_and_ties(per_sample, V, rep)
+                value = value.reshape(len(study.yaw2_deg), len(study.delta), len(study.a))
+                shape = value.shape
+                se, tied, dse = se.reshape(shape), tied.reshape(shape), dse.reshape(shape)
+                yb, db, ab = np.unravel_index(best, shape)
+                for y, yaw in enumerate(study.yaw2_deg):
+                    for d, delta in enumerate(study.delta):
+                        for k, a in enumerate(study.a):
+                            omega_rows.append({"count": count, "lam": lam, "segment": seg, "yaw2": yaw, "delta": delta,
+                                               "a": a, "omega": float(value[y, d, k]), "omega_se": float(se[y, d, k]),
+                                               "tied": bool(tied[y, d, k]), "diff_se": float(dse[y, d, k]),
+                                               "is_optimum": bool((y, d, k) == (yb, db, ab))})
+                optimum_rows.append({"count": count, "lam": lam, "segment": seg, "yaw2": study.yaw2_deg[yb],
+                                     "delta": study.delta[db], "a": study.a[ab], "omega": float(value[yb, db, ab]),
+                                     "omega_se": float(se[yb, db, ab]), "n_tied": int(tied.sum())})
+
+    ns, conv, conv_se = convergence(m1, V, rep)
+    tables = {
+        "samples": samples,
+        "wcap": pd.DataFrame(wcap_rows),
+        "wf": pd.DataFrame(wf_rows),
+        "omega": pd.DataFrame(omega_rows),
+        "optimum": pd.DataFrame(optimum_rows),
+        "maps": _maps_table(study, directory),
+        "convergence": pd.DataFrame({"n": ns, "W1": conv, "W1_se": conv_se}),
+    }
+    for name, frame in tables.items():
+        _atomic_write(directory / f"{name}.parquet", lambda tmp, f=frame: f.to_parquet(tmp, index=False))
+
+    systems = []
+    for robot in {study.robot1: study.r1, study.robot2: study.r2}.values():
+        system = ik_system(robot)
+        start = api.solver_for(system, study.seed).start
+        systems.append({"name": system.name, "equations": [str(e) for e in system.equations],
+                        "unknowns": [str(u) for u in system.unknowns], "params": [str(p) for p in system.params],
+                        "degrees": list(system.degrees), "total_degree": system.total_degree,
+                        "start_solutions": start.count, "start_stats": start.stats})
+    chunk_seconds = float(sum(float(np.load(p)["seconds"]) for p in sorted((directory / "chunks").glob("*.npz"))))
+    r1 = study.r1
+    meta = {
+        "study": study.name, "dataset": study.dataset_name, "digest": study.digest, "config": study.content(),
+        "notes": list(study.notes), "volume": V, "samples": int(points.shape[0]),
+        "failure_cases": _failure_cases(r1),
+        "systems": systems,
+        "paths": int(data["paths"].sum()),
+        "failed_paths": {"robot1": int(data["failed1"].sum()), "robot2_wcap": int(data["failed2"].sum()),
+                         "robot2_wf": int(data["failed_f"].sum()), "targets_retried": int(data["retried"].sum())},
+        "versions": {pkg: _version(pkg) for pkg in ("coopws", "numpy", "numba", "sympy", "scipy", "pandas", "pyarrow")},
+        "timings": {"wall_seconds": seconds, "chunk_seconds": chunk_seconds},
+        "host": {"hostname": socket.gethostname(), "platform": platform.platform(), "cpus": os.cpu_count()},
+    }
+    _atomic_write(directory / "metadata.json", lambda tmp: tmp.write_text(json.dumps(meta, indent=1)))
+
+
+def _version(pkg: str) -> str:
+    return __version__ if pkg == "coopws" else importlib_metadata.version(pkg)
+
+
+def _failure_cases(robot) -> list[dict]:
+    by_body: dict[int, list[str]] = {}
+    for seg in robot.segments():
+        by_body.setdefault(seg.body, []).append(seg.label)
+    return [{"joint": k, "segments": by_body.get(k, []),
+             "graspable": k in by_body, **({} if k in by_body else {"reason": "no segment of non-zero length on this body"})}
+            for k in range(1, robot.n + 1)]
+
+
+def _maps_table(study: Study, directory: Path) -> pd.DataFrame:
+    data = _load_chunks(directory, study, "maps")
+    if not data:
+        return pd.DataFrame()
+    frames, offset = [], 0
+    res = study.map_resolution
+    for grid in map_grids(study):
+        pts = grid["points"]
+        sl = slice(offset, offset + pts.shape[0])
+        offset += pts.shape[0]
+        base = {"plane": grid["plane"], "u_axis": grid["u"], "v_axis": grid["v"],
+                "i": np.tile(np.arange(res), res), "j": np.repeat(np.arange(res), res)}
+        coords = {c: pts[:, k] for k, c in enumerate("xyz"[: pts.shape[1]])}
+        frames.append(pd.DataFrame({**base, **coords, "kind": "W1", "cell": -1, "m1": data["m1"][sl],
+                                    "out1": data["out1"][sl], "m_f": -1, "n_pairs": -1}))
+        for j, cell in enumerate(study.map_cells):
+            frames.append(pd.DataFrame({**base, **coords, "kind": "wf", "cell": j, "m1": data["m1"][sl],
+                                        "out1": data["out1"][sl], "m_f": data["m_f"][sl, j],
+                                        "n_pairs": data["n_pairs"][sl, j], "delta": cell.delta, "a": cell.a,
+                                        "segment": cell.segment, "yaw2": cell.yaw2_deg}))
+    return pd.concat(frames, ignore_index=True)
+
+
+def load_dataset(path) -> tuple[dict, dict[str, pd.DataFrame]]:
+    """(metadata, tables) of a finished dataset; InputError when it is not one."""
+    path = Path(path)
+    meta_path = path / "metadata.json"
+    if not meta_path.is_file():
+        raise InputError("dataset", str(path), "not a finished coopws dataset (no metadata.json)")
+    try:
+        meta = json.loads(meta_path.read_text())
+        tables = {name: pd.read_parquet(path / f"{name}.parquet") for name in TABLES}
+    except (OSError, ValueError) as exc:
+        raise InputError("dataset", str(path), f"unreadable ({exc.__class__.__name__})") from None
+    return meta, tables

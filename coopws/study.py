@@ -1,0 +1,334 @@
+"""Study configs (TOML), the sample design, and the per-chunk computation of Algorithm 1.
+
+A study is split into work units (chunks of samples, chunks of map grid points). Each unit
+is a pure function of the config and the unit's points, so units can run anywhere (this
+process, a Dask cluster) and a killed run resumes from the units already written.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError
+from .robots import Robot, load_robot
+
+_KEYS = {"name", "robot1", "robot2", "yaw2_deg", "box", "samples", "seed", "sampler", "replicates", "chunk_size",
+         "delta", "a", "segments", "lam", "maps"}
+_MAP_KEYS = {"resolution", "slices", "cells"}
+_CELL_KEYS = {"delta", "a", "segment", "yaw2_deg"}
+PLANES = ("x=0", "y=0", "z=0")
+
+
+@dataclass(frozen=True)
+class MapCell:
+    delta: float
+    a: float
+    segment: str
+    yaw2_deg: float
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    robot1: str
+    robot2: str
+    yaw2_deg: tuple[float, ...]
+    box: tuple[tuple[float, float], ...]
+    samples: int
+    seed: int
+    sampler: str
+    replicates: int
+    chunk_size: int
+    delta: tuple[float, ...]
+    a: tuple[float, ...]
+    segments: tuple[str, ...]
+    lam: tuple[float, ...]
+    map_resolution: int
+    slices: tuple[str, ...]
+    map_cells: tuple[MapCell, ...]
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def r1(self) -> Robot:
+        return load_robot(self.robot1)
+
+    @property
+    def r2(self) -> Robot:
+        return load_robot(self.robot2)
+
+    @property
+    def volume(self) -> float:
+        return float(np.prod([hi - lo for lo, hi in self.box]))
+
+    def content(self) -> dict:
+        """Everything that determines the dataset (not the notes)."""
+        data = asdict(self)
+        data.pop("notes")
+        data["robot1_model"] = self.r1.digest_fields()
+        data["robot2_model"] = self.r2.digest_fields()
+        data["coopws"] = __version__
+        return data
+
+    @property
+    def digest(self) -> str:
+        return hashlib.sha256(json.dumps(self.content(), sort_keys=True).encode()).hexdigest()[:12]
+
+    @property
+    def dataset_name(self) -> str:
+        return f"{self.name}-{self.digest}"
+
+
+def _grid(value, where) -> tuple[float, ...]:
+    if isinstance(value, dict):
+        unknown = set(value) - {"start", "stop", "num"}
+        if unknown or set(value) != {"start", "stop", "num"}:
+            raise InputError(where, value, "a grid is a list of numbers or {start, stop, num}")
+        num = value["num"]
+        if not isinstance(num, int) or isinstance(num, bool) or num < 1:
+            raise InputError(f"{where}.num", num, "must be a positive integer")
+        values = np.linspace(_num(value["start"], f"{where}.start"), _num(value["stop"], f"{where}.stop"), num)
+        return tuple(float(v) for v in values)
+    if not isinstance(value, list) or not value:
+        raise InputError(where, value, "must be a non-empty list of numbers or {start, stop, num}")
+    return tuple(_num(v, where) for v in value)
+
+
+def _num(value, where) -> float:
+    if isinstance(value, str):
+        try:
+            return float(Fraction(value))
+        except (ValueError, ZeroDivisionError):
+            raise InputError(where, value, "must be a number") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(where, value, "must be a finite number")
+    return float(value)
+
+
+def _int(value, where, minimum) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise InputError(where, value, f"must be an integer >= {minimum}")
+    return value
+
+
+def fk_bounds(robot: Robot, n: int = 200_000, seed: int = 0) -> np.ndarray:
+    """Bounding box (dim, 2) of the end effector over uniformly sampled joint angles (all of [0, 2π))."""
+    q = np.random.default_rng(seed).uniform(0, 2 * np.pi, (n, robot.n))
+    ee = robot.fk(q)
+    return np.stack([ee.min(axis=0), ee.max(axis=0)], axis=1)
+
+
+def load_study(path) -> Study:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("study", str(path), "no such file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(str(path), None, f"not valid TOML: {exc}") from None
+    return parse_study(data, str(path))
+
+
+def parse_study(data: dict, filename: str = "study") -> Study:
+    def where(key):
+        return f"{filename}: {key}"
+
+    for key in data:
+        if key not in _KEYS:
+            raise InputError(where(key), data[key], f"unknown key; allowed: {', '.join(sorted(_KEYS))}")
+    for key in ("name", "robot1", "samples", "delta", "a", "lam"):
+        if key not in data:
+            raise InputError(where(key), None, "is missing")
+    name = data["name"]
+    if not isinstance(name, str) or not name.replace("-", "").replace("_", "").isalnum():
+        raise InputError(where("name"), name, "must be a name of letters, digits, - and _")
+    try:
+        r1 = load_robot(data["robot1"])
+        r2 = load_robot(data.get("robot2", data["robot1"]))
+    except InputError as exc:
+        raise InputError(where("robot1/robot2"), exc.value, exc.problem) from None
+    yaw = data.get("yaw2_deg", 180.0)
+    yaws = tuple(_num(v, where("yaw2_deg")) for v in (yaw if isinstance(yaw, list) else [yaw]))
+    if not yaws:
+        raise InputError(where("yaw2_deg"), yaw, "must not be empty")
+    notes = []
+    bounds = fk_bounds(r1)
+    if "box" in data:
+        box = data["box"]
+        if not isinstance(box, list) or len(box) != r1.dim or any(not isinstance(b, list) or len(b) != 2 for b in box):
+            raise InputError(where("box"), box, f"must be {r1.dim} pairs [lo, hi]")
+        box = tuple((_num(lo, where("box")), _num(hi, where("box"))) for lo, hi in box)
+        for axis, ((lo, hi), (blo, bhi)) in enumerate(zip(box, bounds)):
+            if lo >= hi:
+                raise InputError(where("box"), [lo, hi], f"axis {'xyz'[axis]}: lo must be below hi")
+            if blo < lo or bhi > hi:
+                raise InputError(where("box"), [lo, hi], f"does not contain the workspace: forward kinematics reaches "
+                                 f"{'xyz'[axis]} in [{blo:.4f}, {bhi:.4f}]")
+    else:
+        half = 1.02 * np.abs(bounds).max()
+        box = tuple((-float(np.round(half, 3)), float(np.round(half, 3))) for _ in range(r1.dim))
+        notes.append(f"box from forward-kinematics bounds: ±{box[0][1]} per axis")
+    samples = _int(data["samples"], where("samples"), 2)
+    sampler = data.get("sampler", "mc")
+    if sampler not in ("mc", "sobol"):
+        raise InputError(where("sampler"), sampler, "must be 'mc' or 'sobol'")
+    replicates = _int(data.get("replicates", 8 if sampler == "sobol" else 1), where("replicates"), 1)
+    if sampler == "sobol":
+        if replicates < 2:
+            raise InputError(where("replicates"), replicates, "a Sobol standard error needs at least 2 replicates")
+        per = 1 << max(0, math.ceil(math.log2(math.ceil(samples / replicates))))
+        if per * replicates != samples:
+            notes.append(f"Sobol: {samples} samples rounded up to {replicates} replicates x {per} = {per * replicates}")
+        samples = per * replicates
+    deltas = _grid(data["delta"], where("delta"))
+    a_values = _grid(data["a"], where("a"))
+    if any(not 0.0 <= v <= 1.0 for v in a_values):
+        raise InputError(where("a"), list(a_values), "grasp positions must lie in [0, 1]")
+    graspable = [s.label for s in r1.segments()]
+    segments = data.get("segments", graspable)
+    if not isinstance(segments, list) or not segments:
+        raise InputError(where("segments"), segments, "must be a non-empty list")
+    segments = tuple(str(s) for s in segments)
+    for s in segments:
+        if s not in graspable:
+            raise InputError(where("segments"), s, f"not a graspable segment of {r1.name}; graspable: {', '.join(graspable)}")
+    lam = data["lam"]
+    if not isinstance(lam, list) or not lam:
+        raise InputError(where("lam"), lam, "must be a non-empty list")
+    lams = tuple(_num(v, where("lam")) for v in lam)
+    maps = data.get("maps", {})
+    if not isinstance(maps, dict):
+        raise InputError(where("maps"), maps, "must be a table")
+    for key in maps:
+        if key not in _MAP_KEYS:
+            raise InputError(where(f"maps.{key}"), maps[key], f"unknown key; allowed: {', '.join(sorted(_MAP_KEYS))}")
+    resolution = _int(maps.get("resolution", 101), where("maps.resolution"), 2)
+    slices = tuple(maps.get("slices", [] if r1.planar else list(PLANES)))
+    for s in slices:
+        if s not in PLANES or r1.planar:
+            raise InputError(where("maps.slices"), s, f"slices are {', '.join(PLANES)} (spatial arms only)")
+    cells = []
+    for k, cell in enumerate(maps.get("cells", [])):
+        w = where(f"maps.cells[{k + 1}]")
+        if not isinstance(cell, dict):
+            raise InputError(w, cell, "must be a table")
+        for key in cell:
+            if key not in _CELL_KEYS:
+                raise InputError(f"{w}.{key}", cell[key], f"unknown key; allowed: {', '.join(sorted(_CELL_KEYS))}")
+        seg = str(cell.get("segment", ""))
+        if seg not in graspable:
+            raise InputError(f"{w}.segment", seg, f"not a graspable segment; graspable: {', '.join(graspable)}")
+        a_cell = _num(cell.get("a"), f"{w}.a")
+        if not 0.0 <= a_cell <= 1.0:
+            raise InputError(f"{w}.a", a_cell, "must lie in [0, 1]")
+        cells.append(MapCell(_num(cell.get("delta"), f"{w}.delta"), a_cell, seg, _num(cell.get("yaw2_deg", yaws[0]), f"{w}.yaw2_deg")))
+    return Study(
+        name=name, robot1=str(data["robot1"]), robot2=str(data.get("robot2", data["robot1"])), yaw2_deg=yaws,
+        box=box, samples=samples, seed=_int(data.get("seed", 0), where("seed"), 0), sampler=sampler,
+        replicates=replicates, chunk_size=_int(data.get("chunk_size", 2048), where("chunk_size"), 1),
+        delta=deltas, a=a_values, segments=segments, lam=lams, map_resolution=resolution, slices=slices,
+        map_cells=tuple(cells), notes=tuple(notes),
+    )
+
+
+def sample_points(study: Study) -> tuple[np.ndarray, np.ndarray]:
+    """The study's samples (N, dim) in S and their replicate labels (N,)."""
+    lo = np.array([b[0] for b in study.box])
+    hi = np.array([b[1] for b in study.box])
+    dim = lo.size
+    if study.sampler == "mc":
+        u = np.random.default_rng([study.seed, 0x5A]).random((study.samples, dim))
+        replicate = np.zeros(study.samples, dtype=np.int64)
+    else:
+        from scipy.stats import qmc
+
+        per = study.samples // study.replicates
+        rngs = np.random.default_rng([study.seed, 0x50B]).spawn(study.replicates)
+        u = np.vstack([qmc.Sobol(dim, scramble=True, seed=rng).random(per) for rng in rngs])
+        replicate = np.repeat(np.arange(study.replicates), per)
+    return lo + u * (hi - lo), replicate
+
+
+def map_grids(study: Study) -> list[dict]:
+    """Regular grids over the box (planar) or on the slice planes (spatial): name, plane, points, shape."""
+    res = study.map_resolution
+    axes = [np.linspace(lo, hi, res) for lo, hi in study.box]
+    grids = []
+    if len(study.box) == 2:
+        X, Y = np.meshgrid(axes[0], axes[1], indexing="xy")
+        grids.append({"plane": "xy", "u": "x", "v": "y", "points": np.stack([X.ravel(), Y.ravel()], 1)})
+    for plane in study.slices:
+        fixed = "xyz".index(plane[0])
+        free = [i for i in range(3) if i != fixed]
+        U, V = np.meshgrid(axes[free[0]], axes[free[1]], indexing="xy")
+        pts = np.zeros((U.size, 3))
+        pts[:, free[0]], pts[:, free[1]] = U.ravel(), V.ravel()
+        grids.append({"plane": plane, "u": "xyz"[free[0]], "v": "xyz"[free[1]], "points": pts})
+    return grids
+
+
+def compute_samples_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarray]:
+    """Algorithm 1 on a chunk of samples: m1, m2 per (ψ, δ), m_f and n_pairs per (ψ, δ, a, segment)."""
+    from . import api
+    from .multiplicity import ik_counts
+    from .postfailure import decomposed, to_robot2_frame
+    from .systems import ik_system
+
+    r1, r2 = study.r1, study.r2
+    ik1 = api.solve_points(r1, points, study.seed)
+    c1 = ik1.counts
+    solver2 = api.solver_for(ik_system(r2), study.seed)
+    T = points.shape[0]
+    Y, D, A, G = len(study.yaw2_deg), len(study.delta), len(study.a), len(study.segments)
+    m2 = np.zeros((T, Y, D), dtype=np.int16)
+    inside = c1.m > 0  # W∩ ⊂ W1: robot 2 only matters where robot 1 reaches
+    failed2 = np.zeros((Y, D), dtype=np.int64)
+    paths = ik1.result.paths
+    for y, yaw in enumerate(study.yaw2_deg):
+        for d, delta in enumerate(study.delta):
+            res = solver2.solve(to_robot2_frame(points[inside], delta, yaw))
+            counts = ik_counts(res, r2)
+            m2[inside, y, d] = counts.m
+            failed2[y, d] = counts.failed.sum()
+            paths += res.paths
+    m_f = np.zeros((T, Y, D, A, G), dtype=np.int16)
+    n_pairs = np.zeros((T, Y, D, A, G), dtype=np.int16)
+    failed_f = np.zeros((Y, D, A, G), dtype=np.int64)
+    for g, label in enumerate(study.segments):
+        segment = r1.segment(label)
+        for y, yaw in enumerate(study.yaw2_deg):
+            for d, delta in enumerate(study.delta):
+                for k, a in enumerate(study.a):
+                    pf = decomposed(r1, c1, segment, delta, a, yaw, solver2, r2)
+                    m_f[:, y, d, k, g] = pf.m_f
+                    n_pairs[:, y, d, k, g] = pf.n_pairs
+                    failed_f[y, d, k, g] = (pf.failed - c1.failed).sum()
+                    paths += pf.paths - c1.weight.size
+    return {"m1": c1.m.astype(np.int16), "out1": c1.out_of_limits.astype(np.int16), "failed1": c1.failed.astype(np.int16),
+            "m2": m2, "failed2": failed2, "m_f": m_f, "n_pairs": n_pairs, "failed_f": failed_f,
+            "paths": np.array(paths), "retried": np.array(int(ik1.result.retried.sum()))}
+
+
+def compute_map_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarray]:
+    """Maps on grid points: m1 and out-of-limit count, and m_f, n_pairs for every map cell."""
+    from . import api
+    from .postfailure import decomposed
+    from .systems import ik_system
+
+    r1, r2 = study.r1, study.r2
+    ik1 = api.solve_points(r1, points, study.seed)
+    solver2 = api.solver_for(ik_system(r2), study.seed)
+    m_f = np.zeros((points.shape[0], len(study.map_cells)), dtype=np.int16)
+    n_pairs = np.zeros_like(m_f)
+    for j, cell in enumerate(study.map_cells):
+        pf = decomposed(r1, ik1.counts, r1.segment(cell.segment), cell.delta, cell.a, cell.yaw2_deg, solver2, r2)
+        m_f[:, j], n_pairs[:, j] = pf.m_f, pf.n_pairs
+    return {"m1": ik1.counts.m.astype(np.int16), "out1": ik1.counts.out_of_limits.astype(np.int16),
+            "failed1": ik1.counts.failed.astype(np.int16), "m_f": m_f, "n_pairs": n_pairs}

@@ -1,0 +1,134 @@
+"""CLI verbs for studies: precompute, measure, query (registered by coopws.cli)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+
+def add_study_verbs(verbs, add_failure_args, number) -> None:
+    pre = verbs.add_parser("precompute", help="run a study into a dataset directory",
+                           description="Run a study config (TOML) into OUT/<name>-<digest>/: metadata.json and "
+                                       "parquet tables. Chunks are written atomically; a rerun resumes.")
+    pre.add_argument("study", type=Path, help="study config, e.g. precompute/planar2.toml")
+    pre.add_argument("--out", type=Path, default=Path("datasets"), help="output directory (default: datasets)")
+    pre.add_argument("--workers", type=int, help="threads (local) or Dask workers (--scheduler local)")
+    pre.add_argument("--scheduler", help="'local' for a Dask LocalCluster, or a scheduler ADDRESS")
+    pre.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    mea = verbs.add_parser("measure", help="one-off workspace measures with standard errors",
+                           description="|W1|, and with --delta |W∩|; with --a and --segment |Wf| and Ω_λ.")
+    mea.add_argument("robot")
+    mea.add_argument("--samples", type=int, required=True)
+    mea.add_argument("--seed", type=int, required=True)
+    mea.add_argument("--sampler", choices=("mc", "sobol"), default="mc")
+    mea.add_argument("--replicates", type=int)
+    mea.add_argument("--box", help="x0,x1,y0,y1[,z0,z1] (default: the robot's box)")
+    add_failure_args(mea)
+    mea.add_argument("--lam", type=number("--lam"), default=1.0 / 3.0)
+    mea.add_argument("--json", action="store_true")
+
+    que = verbs.add_parser("query", help="answer from a finished dataset (Ω grid, optimum, ties)")
+    que.add_argument("dataset", type=Path)
+    que.add_argument("--lam", type=number("--lam"))
+    que.add_argument("--segment")
+    que.add_argument("--count", choices=("held", "pairs"), default="held")
+
+
+def cmd_precompute(args) -> None:
+    from .dataset import precompute
+    from .study import load_study
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers", args.workers, "must be at least 1")
+    study = load_study(args.study)
+    for note in study.notes:
+        print(f"note: {note}")
+    directory = precompute(study, args.out, args.workers, args.scheduler, args.quiet)
+    print(directory)
+
+
+def _box(text, robot):
+    from .study import fk_bounds
+
+    if text is None:
+        half = {"planar2": 2.0, "puma3": 0.9}.get(robot.name, 1.02 * float(np.abs(fk_bounds(robot)).max()))
+        return [[-half, half]] * robot.dim
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError("--box", text, "must be comma-separated numbers") from None
+    if len(values) != 2 * robot.dim:
+        raise InputError("--box", text, f"needs {2 * robot.dim} numbers for {robot.name}")
+    return [values[i : i + 2] for i in range(0, len(values), 2)]
+
+
+def cmd_measure(args) -> None:
+    from .cli import failure_case
+    from .dataset import precompute
+    from .robots import load_robot
+    from .study import parse_study
+
+    robot = load_robot(args.robot)
+    if args.samples < 2:
+        raise InputError("--samples", args.samples, "must be at least 2")
+    case = failure_case(args)
+    config = {"name": "measure", "robot1": args.robot, "box": _box(args.box, robot), "samples": args.samples,
+              "seed": args.seed, "sampler": args.sampler, "yaw2_deg": args.yaw2, "lam": [args.lam],
+              "delta": [args.delta if args.delta is not None else 0.0], "a": [case[1] if case else 0.5],
+              "segments": [case[2] if case else robot.segments()[0].label], "maps": {"resolution": 2, "slices": []}}
+    if args.robot2:
+        config["robot2"] = args.robot2
+    if args.replicates is not None:
+        config["replicates"] = args.replicates
+    study = parse_study(config, "measure")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        from .dataset import load_dataset
+        directory = precompute(study, Path(tmp), quiet=True)
+        meta, tables = load_dataset(directory)
+    wcap, wf, omega = tables["wcap"].iloc[0], tables["wf"].iloc[0], tables["omega"]
+    pair = lambda row, key: {"value": float(row[key]), "se": float(row[f"{key}_se"])}  # noqa: E731
+    record = {"W1": pair(wcap, "W1")}
+    if args.delta is not None:
+        record.update(wcap=pair(wcap, "wcap"), wcap_area=pair(wcap, "wcap_area"), wcap_min=pair(wcap, "wcap_min"))
+    if case:
+        held = omega[omega["count"] == "held"].iloc[0]
+        record.update(wf=pair(wf, "wf"), wf_pairs=pair(wf, "wf_pairs"),
+                      omega={"value": float(held["omega"]), "se": float(held["omega_se"]), "lam": args.lam})
+    record.update(samples=meta["samples"], box=study.box, failed_paths=sum(meta["failed_paths"].values()) -
+                  meta["failed_paths"]["targets_retried"])
+    print(json.dumps(record) if args.json else "\n".join(f"{k}: {v}" for k, v in record.items()))
+
+
+def cmd_query(args) -> None:
+    from .dataset import load_dataset
+
+    meta, tables = load_dataset(args.dataset)
+    omega, optimum = tables["omega"], tables["optimum"]
+    if args.lam is not None:
+        lams = np.array(sorted(set(omega["lam"])))
+        if not np.any(np.isclose(lams, args.lam, atol=1e-9)):
+            raise InputError("--lam", args.lam, f"not in the dataset; has {', '.join(f'{v:g}' for v in lams)}")
+        omega = omega[np.isclose(omega["lam"], args.lam, atol=1e-9)]
+        optimum = optimum[np.isclose(optimum["lam"], args.lam, atol=1e-9)]
+    if args.segment is not None:
+        if args.segment not in set(omega["segment"]):
+            raise InputError("--segment", args.segment, f"not in the dataset; has {', '.join(sorted(set(omega['segment'])))}")
+        omega, optimum = omega[omega["segment"] == args.segment], optimum[optimum["segment"] == args.segment]
+    omega, optimum = omega[omega["count"] == args.count], optimum[optimum["count"] == args.count]
+    for _, row in optimum.iterrows():
+        ties = omega[(omega["lam"] == row["lam"]) & (omega["segment"] == row["segment"]) & omega["tied"]]
+        print(json.dumps({"count": row["count"], "lam": row["lam"], "segment": row["segment"], "yaw2": row["yaw2"],
+                          "delta": row["delta"], "a": row["a"], "omega": row["omega"], "omega_se": row["omega_se"],
+                          "tied": ties[["yaw2", "delta", "a", "omega"]].to_dict("records"),
+                          "grid": omega[(omega["lam"] == row["lam"]) & (omega["segment"] == row["segment"])]
+                          [["yaw2", "delta", "a", "omega", "omega_se"]].to_dict("records")}))
+
+
+def handlers() -> dict:
+    return {"precompute": cmd_precompute, "measure": cmd_measure, "query": cmd_query}
