@@ -1,0 +1,198 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from coopws import api
+from coopws.dataset import TABLES, load_dataset, precompute
+from coopws.errors import InputError
+from coopws.measures import estimate, optimum_and_ties
+from coopws.robots import load_robot
+from coopws.study import parse_study, sample_points
+
+COOPWS = str(Path(sys.executable).with_name("coopws"))
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL = {
+    "name": "tiny", "robot1": "planar2", "box": [[-2, 2], [-2, 2]], "samples": 1200, "seed": 3, "chunk_size": 300,
+    "delta": {"start": 0.276, "stop": 2.936, "num": 3}, "a": [0.076, 0.406, 0.736], "segments": ["1", "2"],
+    "lam": [0.0, "1/3", 1.0], "maps": {"resolution": 11, "cells": [{"delta": 1.87, "a": 1.0, "segment": "1"}]},
+}
+
+
+def _toml(config: dict) -> str:
+    def value(v):
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return json.dumps(v)
+    lines = [f"{k} = {value(v)}" for k, v in config.items() if k != "maps"]
+    if "maps" in config:
+        lines.append("[maps]")
+        lines += [f"{k} = {value(v)}" for k, v in config["maps"].items() if k != "cells"]
+        for cell in config["maps"].get("cells", []):
+            lines.append("[[maps.cells]]")
+            lines += [f"{k} = {value(v)}" for k, v in cell.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _same_dataset(a: Path, b: Path):
+    meta_a, tables_a = load_dataset(a)
+    meta_b, tables_b = load_dataset(b)
+    for name in TABLES:
+        pd.testing.assert_frame_equal(tables_a[name], tables_b[name], check_exact=True)
+    for key in ("timings", "host"):
+        meta_a.pop(key), meta_b.pop(key)
+    for system in meta_a["systems"] + meta_b["systems"]:
+        system["start_stats"].pop("seconds", None)
+    assert meta_a == meta_b
+
+
+def test_shipped_study_configs_parse():
+    for path in sorted((ROOT / "precompute").glob("*.toml")):
+        study = parse_study(__import__("tomllib").loads(path.read_text()), path.name)
+        assert study.samples >= 10_000 and len(study.delta) == 16 and len(study.a) == 16
+    planar = parse_study(__import__("tomllib").loads((ROOT / "precompute" / "planar2.toml").read_text()))
+    np.testing.assert_allclose([planar.delta[i] for i in (1, 6, 11)], [0.276, 1.606, 2.936], atol=1e-12)
+    np.testing.assert_allclose([planar.a[i] for i in (1, 6, 11)], [0.076, 0.406, 0.736], atol=1e-12)
+
+
+def test_sobol_rounds_up_and_says_so():
+    study = parse_study({**SMALL, "sampler": "sobol", "replicates": 4, "samples": 1000})
+    assert study.samples == 1024 and any("rounded up" in n for n in study.notes)
+    points, replicate = sample_points(study)
+    assert points.shape == (1024, 2) and np.bincount(replicate).tolist() == [256] * 4
+
+
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        ({"delta": []}, "delta"),
+        ({"a": {"start": 0, "stop": 1, "num": 0}}, "a.num"),
+        ({"box": [[-1, 1], [-1, 1]]}, "does not contain the workspace"),
+        ({"segments": ["3"]}, "segments"),
+        ({"colour": "red"}, "colour"),
+        ({"sampler": "lhs"}, "sampler"),
+        ({"samples": "many"}, "samples"),
+        ({"robot1": "nosuch"}, "robot"),
+        ({"lam": [0.5, "half"]}, "lam"),
+    ],
+)
+def test_bad_study_configs_give_one_line_errors(change, needle):
+    with pytest.raises(InputError) as err:
+        parse_study({**SMALL, **change}, "bad.toml")
+    assert needle in str(err.value) and "\n" not in str(err.value)
+
+
+def test_precompute_cli_bad_input(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = [\n")
+    proc = subprocess.run([COOPWS, "precompute", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "bad.toml" in proc.stderr
+    good = tmp_path / "good.toml"
+    good.write_text(_toml(SMALL))
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    proc = subprocess.run([COOPWS, "precompute", str(good), "--out", str(blocker / "sub")], capture_output=True, text=True)
+    assert proc.returncode == 2 and "--out" in proc.stderr and proc.stderr.count("\n") == 1
+    assert not (blocker.parent / "sub").exists()
+
+
+def test_measures_and_ties_are_consistent():
+    rng = np.random.default_rng(0)
+    base = rng.integers(0, 3, 5000)
+    cells = np.stack([base, base + (rng.random(5000) < 0.5), base + (rng.random(5000) < 0.01)], axis=1)
+    value, se, best, tied, diff_se = optimum_and_ties(cells, 16.0)
+    assert best == 1 and tied[1] and not tied[0]
+    v, s = estimate(cells[:, 0], 16.0)
+    assert abs(v - 16 * base.mean()) < 1e-12 and abs(s - 16 * base.std(ddof=1) / np.sqrt(5000)) < 1e-12
+
+
+def test_resume_after_kill_matches_uninterrupted_run(tmp_path):
+    config = tmp_path / "tiny.toml"
+    config.write_text(_toml(SMALL))
+    reference = precompute(parse_study(SMALL), tmp_path / "ref", quiet=True)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([COOPWS, "precompute", str(config), "--out", str(out), "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    chunks = out / reference.name / "chunks"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(chunks.glob("samples_*.npz"))) < 1:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / reference.name / "metadata.json").exists()
+    subprocess.run([COOPWS, "precompute", str(config), "--out", str(out), "--quiet"], check=True, capture_output=True)
+    _same_dataset(reference, out / reference.name)
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_equals_serial(tmp_path):
+    study = parse_study({**SMALL, "samples": 600})
+    serial = precompute(study, tmp_path / "serial", quiet=True)
+    dask = precompute(study, tmp_path / "dask", workers=2, scheduler="local", quiet=True)
+    _same_dataset(serial, dask)
+
+
+def test_query_answers_from_dataset(tmp_path):
+    directory = precompute(parse_study(SMALL), tmp_path, quiet=True)
+    proc = subprocess.run([COOPWS, "query", str(directory), "--lam", "0.3333333333333333", "--segment", "2"],
+                          capture_output=True, text=True, check=True)
+    record = json.loads(proc.stdout.splitlines()[0])
+    meta, tables = load_dataset(directory)
+    opt = tables["optimum"]
+    row = opt[(opt["count"] == "held") & (opt["segment"] == "2") & np.isclose(opt["lam"], 1 / 3)].iloc[0]
+    assert (record["delta"], record["a"], record["omega"]) == (row["delta"], row["a"], row["omega"])
+    assert len(record["grid"]) == 9
+    bad = subprocess.run([COOPWS, "query", str(directory), "--lam", "0.5"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--lam" in bad.stderr
+
+
+def test_measure_cli_matches_direct_computation():
+    proc = subprocess.run([COOPWS, "measure", "planar2", "--samples", "4000", "--seed", "2", "--delta", "1.606",
+                           "--a", "0.406", "--segment", "2", "--lam", "0.5", "--json"], capture_output=True, text=True,
+                          check=True)
+    record = json.loads(proc.stdout)
+    assert set(record) >= {"W1", "wcap", "wcap_area", "wcap_min", "wf", "wf_pairs", "omega", "samples", "box", "failed_paths"}
+    study = parse_study({**SMALL, "samples": 4000, "seed": 2, "box": [[-2.0, 2.0], [-2.0, 2.0]]})
+    points, _ = sample_points(study)
+    m1 = api.solve_points("planar2", points).counts.m
+    assert record["W1"]["value"] == pytest.approx(16 * m1.mean(), abs=1e-12)
+    pf = api.solve_post_failure("planar2", points, 1.606, 0.406, "2")
+    assert record["wf"]["value"] == pytest.approx(16 * pf.m_f.mean(), abs=1e-12)
+    expected = 0.5 * record["wf"]["value"] + 0.5 * (record["W1"]["value"] - record["wcap"]["value"])
+    assert record["omega"]["value"] == pytest.approx(expected, abs=1e-9)
+
+
+def test_planar_W1_is_4pi_at_a_million_samples():
+    points = np.random.default_rng(99).uniform(-2, 2, (1_000_000, 2))
+    m1 = api.solve_points("planar2", points).counts.m
+    value, se = estimate(m1, 16.0)
+    assert abs(value - 4 * np.pi) < 3 * se, (value, se)
+
+
+def _puma_exact_W1(n=120):
+    """∫ |det J(q)| over the joint box (area formula: counts every configuration once)."""
+    puma = load_robot("puma3")
+    lim = puma.limits_rad
+    axes = [lo + (np.arange(n) + 0.5) * (hi - lo) / n for lo, hi in lim]
+    Q = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    h = 1e-6
+    J = np.stack([(puma.fk(Q + h * e) - puma.fk(Q - h * e)) / (2 * h) for e in np.eye(3)], axis=-1)
+    return np.abs(np.linalg.det(J)).mean() * np.prod(lim[:, 1] - lim[:, 0])
+
+
+def test_puma_W1_matches_the_jacobian_integral():
+    exact = _puma_exact_W1()
+    assert exact == pytest.approx(7.0819, abs=2e-3)
+    points = np.random.default_rng(7).uniform(-0.9, 0.9, (200_000, 3))
+    value, se = estimate(api.solve_points("puma3", points).counts.m, 1.8**3)
+    assert abs(value - exact) < 3 * se, (value, se, exact)
