@@ -63,13 +63,13 @@ def distinct(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     return np.array(keep, dtype=np.int64)
 
 
-def _refine_at(hom, x: np.ndarray, p: np.ndarray, options: TrackerOptions):
-    """Newton-refine x at parameters p; returns (x, info)."""
+def _refine_at(hom, x: np.ndarray, p: np.ndarray, options: TrackerOptions, pairs: int):
+    """Newton-refine x at parameters p with the parameter homotopy; returns (x, info)."""
     x = np.ascontiguousarray(x, dtype=np.complex128).copy()
     info = np.empty((x.shape[0], 5))
     data = np.concatenate([p, p])[None, :]
     if x.shape[0]:
-        refine_batch(hom, x, data, np.zeros(x.shape[0], np.int64), options.as_array(), info, chunk_count())
+        refine_batch(hom, x, data, np.zeros(x.shape[0], np.int64), options.as_array(pairs), info, chunk_count())
     return x, info
 
 
@@ -95,7 +95,7 @@ def solve_total_degree(system: PolynomialSystem, p_star: np.ndarray, rng: np.ran
     scale = np.abs(X).max(axis=1)
     finite = reached & (np.abs(X[:, n]) > 1e-8 * scale)
     affine = X[finite, :n] / X[finite, n:]
-    x, refined = _refine_at(kernels.param_homotopy, affine, p_star, options)
+    x, refined = _refine_at(kernels.param_homotopy, affine, p_star, options, system.pairs)
     solutions = _nonsingular(x, refined)
     codes = {ReturnCode(c).name: int(k) for c, k in zip(*np.unique(info[:, 0].astype(int), return_counts=True))}
     stats = {
@@ -120,9 +120,9 @@ def monodromy_complete(system: PolynomialSystem, p_star: np.ndarray, solutions: 
         p1, p2 = random_point(rng, p_star.size), random_point(rng, p_star.size)
         x = solutions
         for a, b in ((p_star, p1), (p1, p2), (p2, p_star)):
-            xs, info = track(hom, x, np.concatenate([a, b])[None, :], LOOP_OPTIONS)
+            xs, info = track(hom, x, np.concatenate([a, b])[None, :], LOOP_OPTIONS, system.pairs)
             x = xs[0][info[0, :, 0] == ReturnCode.SUCCESS]
-        x, info = _refine_at(hom, x, p_star, LOOP_OPTIONS)
+        x, info = _refine_at(hom, x, p_star, LOOP_OPTIONS, system.pairs)
         merged = np.vstack([solutions, x[info[:, 0] == ReturnCode.SUCCESS]])
         merged = merged[distinct(merged)]
         if merged.shape[0] > solutions.shape[0]:

@@ -35,6 +35,19 @@ class PolynomialSystem:
     def degrees(self) -> tuple[int, ...]:
         return tuple(sp.Poly(eq, *self.unknowns).total_degree() for eq in self.equations)
 
+    @cached_property
+    def pairs(self) -> int:
+        """P when the unknowns are P pairs (c_j, s_j) and the last P equations are c_j^2 + s_j^2 - 1
+        in pair order (the tracker then factors Jacobians by pair elimination); 0 otherwise."""
+        P = self.n // 2
+        if self.n != 2 * P or len(self.equations) != self.n:
+            return 0
+        for j in range(P):
+            c, s = self.unknowns[2 * j], self.unknowns[2 * j + 1]
+            if sp.expand(self.equations[P + j] - (c**2 + s**2 - 1)) != 0:
+                return 0
+        return P
+
     @property
     def total_degree(self) -> int:
         out = 1

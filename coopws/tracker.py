@@ -68,8 +68,9 @@ class TrackerOptions:
         return replace(self, predictor_tol=self.predictor_tol * 0.1, corrector_tol=self.corrector_tol * 0.1,
                        initial_step=self.initial_step * 0.1, max_step=self.max_step * 0.5, max_steps=self.max_steps * 4)
 
-    def as_array(self) -> np.ndarray:
-        return np.array(list(asdict(self).values()), dtype=np.float64)
+    def as_array(self, pairs: int = 0) -> np.ndarray:
+        """The options for the compiled code, with the system's pair structure appended."""
+        return np.array(list(asdict(self).values()) + [pairs], dtype=np.float64)
 
 
 PRESETS = {
@@ -82,12 +83,16 @@ PRESETS = {
 # indices into the options array (the dataclass field order)
 (_INIT_STEP, _MIN_STEP, _MAX_STEP, _MAX_STEPS, _PRED_TOL, _CORR_TOL, _CORR_ITERS, _FINAL_TOL, _FINAL_ITERS,
  _RES_TOL, _COND_MAX, _MAX_NORM, _HOM_INDEX, _INF_TOL, _PREDICTOR, _MAX_GROWTH) = range(16)
+_PAIRS = 16  # appended by ``options_array``: the Jacobian's pair structure (0: dense)
 INFO_FIELDS = ("code", "steps", "t", "residual", "cond")
 
 _jit = dict(cache=True, nogil=True, error_model="numpy", fastmath=False)
+# small helpers are inlined into the tracker: no call overhead, and array views that the
+# reference-count pruner can remove
+_inline = dict(_jit, inline="always")
 
 
-@numba.njit(types.boolean(types.complex128[:, ::1], types.int64[::1], types.complex128[::1], types.int64), **_jit)
+@numba.njit(types.boolean(types.complex128[:, ::1], types.int64[::1], types.complex128[::1], types.int64), **_inline)
 def lu_factor(A, piv, rdiag, n):
     """In-place LU with partial pivoting, reciprocal pivots in ``rdiag``; False on a zero pivot."""
     for k in range(n):
@@ -115,7 +120,7 @@ def lu_factor(A, piv, rdiag, n):
 
 
 @numba.njit(types.void(types.complex128[:, ::1], types.int64[::1], types.complex128[::1], types.complex128[::1],
-                       types.int64), **_jit)
+                       types.int64), **_inline)
 def lu_solve(LU, piv, rdiag, b, n):
     for k in range(n):
         p = piv[k]
@@ -133,7 +138,62 @@ def lu_solve(LU, piv, rdiag, b, n):
         b[i] = acc * rdiag[i]
 
 
-@numba.njit(types.float64(types.complex128[::1], types.int64), **_jit)
+@numba.njit(types.boolean(types.complex128[:, :, ::1], types.int64[::1], types.complex128[::1], types.int64,
+                          types.int64), **_inline)
+def factor(mats, piv, rdiag, n, pairs):
+    """Factor the Jacobian in mats[0]; False when it is singular.
+
+    pairs = 0: dense LU in place. pairs = P > 0: the last P rows are c_j^2 + s_j^2 = 1 on the
+    unknown pair (2j, 2j+1); each such row eliminates the larger-pivot unknown of its pair,
+    and the P x P Schur complement (in mats[2]) gets a dense LU: an 8x cheaper factorisation.
+    """
+    if pairs == 0:
+        return lu_factor(mats[0], piv, rdiag, n)
+    A, R = mats[0], mats[2]
+    for j in range(pairs):
+        row = pairs + j
+        c, s = A[row, 2 * j], A[row, 2 * j + 1]
+        if abs(c.real) + abs(c.imag) >= abs(s.real) + abs(s.imag):
+            sel, pivot, other = 0, c, s
+        else:
+            sel, pivot, other = 1, s, c
+        if pivot == 0:
+            return False
+        inv = pivot.conjugate() / (pivot.real * pivot.real + pivot.imag * pivot.imag)
+        piv[row] = sel
+        rdiag[row] = inv
+        ratio = other * inv
+        R[row, 0] = ratio
+        elim, keep = 2 * j + sel, 2 * j + 1 - sel
+        for i in range(pairs):
+            R[i, j] = A[i, keep] - A[i, elim] * ratio
+    return lu_factor(R, piv, rdiag, pairs)
+
+
+@numba.njit(types.void(types.complex128[:, :, ::1], types.int64[::1], types.complex128[::1], types.complex128[::1],
+                       types.int64, types.int64, types.complex128[::1]), **_inline)
+def solve(mats, piv, rdiag, b, n, pairs, tmp):
+    """b <- A^{-1} b with the factorisation from ``factor``; ``tmp`` is an n-vector of scratch."""
+    if pairs == 0:
+        lu_solve(mats[0], piv, rdiag, b, n)
+        return
+    A, R = mats[0], mats[2]
+    for j in range(pairs):
+        tmp[pairs + j] = b[pairs + j]
+    for i in range(pairs):
+        acc = b[i]
+        for j in range(pairs):
+            acc -= A[i, 2 * j + piv[pairs + j]] * (rdiag[pairs + j] * tmp[pairs + j])
+        tmp[i] = acc
+    lu_solve(R, piv, rdiag, tmp, pairs)
+    for j in range(pairs):
+        sel = piv[pairs + j]
+        kept = tmp[j]
+        b[2 * j + 1 - sel] = kept
+        b[2 * j + sel] = rdiag[pairs + j] * tmp[pairs + j] - R[pairs + j, 0] * kept
+
+
+@numba.njit(types.float64(types.complex128[::1], types.int64), **_inline)
 def _norm(v, n):
     """max_i max(|Re v_i|, |Im v_i|): a norm, cheaper than the modulus."""
     m = 0.0
@@ -148,17 +208,18 @@ _BUFFERS = (types.complex128[::1], types.complex128[::1], types.complex128[:, :,
             types.int64[::1])
 
 
-@numba.njit(types.boolean(HOMOTOPY_TYPE, types.complex128[::1], types.float64, types.complex128[::1], *_BUFFERS,
-                          types.complex128[::1]), **_jit)
-def _velocity(hom, x, t, data, H, Ht, mats, work, piv, out):
+@numba.njit(types.boolean(HOMOTOPY_TYPE, types.complex128[::1], types.float64, types.complex128[::1],
+                          types.float64[::1], *_BUFFERS, types.complex128[::1]), **_inline)
+def _velocity(hom, x, t, data, opts, H, Ht, mats, work, piv, out):
     """out = dx/dt = -Hx^{-1} Ht at (x, t), leaving the LU of Hx in mats[0]; False if singular."""
     n = x.shape[0]
     hom(x, t, data, H, mats[0], Ht)
-    if not lu_factor(mats[0], piv, work[6], n):
+    pairs = int(opts[_PAIRS])
+    if not factor(mats, piv, work[6], n, pairs):
         return False
     for i in range(n):
         out[i] = -Ht[i]
-    lu_solve(mats[0], piv, work[6], out, n)
+    solve(mats, piv, work[6], out, n, pairs, work[10])
     return True
 
 
@@ -167,14 +228,15 @@ def _velocity(hom, x, t, data, H, Ht, mats, work, piv, out):
 def _refine(hom, x, data, opts, info, H, Ht, mats, work, piv):
     """Newton at t = 1, then the residual and 1-norm condition number re-evaluated there."""
     n = x.shape[0]
-    LU, dx, rdiag = mats[0], work[5], work[6]
+    pairs = int(opts[_PAIRS])
+    LU, dx, rdiag, tmp = mats[0], work[5], work[6], work[10]
     for _ in range(int(opts[_FINAL_ITERS])):
         hom(x, 1.0, data, H, LU, Ht)
-        if not lu_factor(LU, piv, rdiag, n):
+        if not factor(mats, piv, rdiag, n, pairs):
             break
         for i in range(n):
             dx[i] = H[i]
-        lu_solve(LU, piv, rdiag, dx, n)
+        solve(mats, piv, rdiag, dx, n, pairs, tmp)
         for i in range(n):
             x[i] -= dx[i]
         if _norm(dx, n) <= opts[_FINAL_TOL] * (1.0 + _norm(x, n)):
@@ -188,13 +250,13 @@ def _refine(hom, x, data, opts, info, H, Ht, mats, work, piv):
             col += abs(LU[i, j])
         anorm = max(anorm, col)
     cond = np.inf
-    if lu_factor(LU, piv, rdiag, n):
+    if factor(mats, piv, rdiag, n, pairs):
         inv_norm = 0.0
         for j in range(n):
             for i in range(n):
                 dx[i] = 0.0
             dx[j] = 1.0
-            lu_solve(LU, piv, rdiag, dx, n)
+            solve(mats, piv, rdiag, dx, n, pairs, tmp)
             col = 0.0
             for i in range(n):
                 col += abs(dx[i])
@@ -214,22 +276,22 @@ def _refine(hom, x, data, opts, info, H, Ht, mats, work, piv):
 
 
 @numba.njit(types.boolean(HOMOTOPY_TYPE, types.complex128[::1], types.float64, types.float64, types.complex128[::1],
-                          *_BUFFERS), **_jit)
-def _rk4(hom, x, t, h, data, H, Ht, mats, work, piv):
+                          types.float64[::1], *_BUFFERS), **_jit)
+def _rk4(hom, x, t, h, data, opts, H, Ht, mats, work, piv):
     """RK4 for dx/dt = -Hx^{-1} Ht from (t, x) with k1 = work[0] given; the result goes to work[4]."""
     n = x.shape[0]
     k1, k2, k3, k4, xp = work[0], work[1], work[2], work[3], work[4]
     for i in range(n):
         xp[i] = x[i] + 0.5 * h * k1[i]
-    if not _velocity(hom, xp, t + 0.5 * h, data, H, Ht, mats, work, piv, k2):
+    if not _velocity(hom, xp, t + 0.5 * h, data, opts, H, Ht, mats, work, piv, k2):
         return False
     for i in range(n):
         xp[i] = x[i] + 0.5 * h * k2[i]
-    if not _velocity(hom, xp, t + 0.5 * h, data, H, Ht, mats, work, piv, k3):
+    if not _velocity(hom, xp, t + 0.5 * h, data, opts, H, Ht, mats, work, piv, k3):
         return False
     for i in range(n):
         xp[i] = x[i] + h * k3[i]
-    if not _velocity(hom, xp, t + h, data, H, Ht, mats, work, piv, k4):
+    if not _velocity(hom, xp, t + h, data, opts, H, Ht, mats, work, piv, k4):
         return False
     for i in range(n):
         xp[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
@@ -241,9 +303,10 @@ def _rk4(hom, x, t, h, data, H, Ht, mats, work, piv):
 def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
     """Track one path from t = 0 to 1 in place; ``info`` gets (code, steps, t, residual, cond).
 
-    Buffers: ``mats[0]`` holds the current LU, ``mats[1]`` is scratch; ``work`` rows are
-    k1..k4, the trial point, the Newton update, the reciprocal pivots, a scratch vector,
-    and the previous point and velocity (for the Hermite predictor).
+    Buffers: ``mats[0]`` holds the Jacobian (or its dense LU), ``mats[1]`` is scratch,
+    ``mats[2]`` the Schur complement's LU; ``work`` rows are k1..k4, the trial point, the
+    Newton update, the reciprocal pivots, a scratch vector, the previous point and velocity
+    (for the Hermite predictor), and the solver's scratch.
     """
     n = x.shape[0]
     k1, k2, k3, k4, xp, dx, rdiag, scratch = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
@@ -251,6 +314,8 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
     hermite = opts[_PREDICTOR] == 1.0
     t_prev = -1.0
     LU = mats[0]
+    pairs = int(opts[_PAIRS])
+    tmp = work[10]
     h = opts[_INIT_STEP]
     min_step, max_step = opts[_MIN_STEP], opts[_MAX_STEP]
     max_steps = int(opts[_MAX_STEPS])
@@ -260,7 +325,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
     t = 0.0
     steps = 0
     code = -1
-    if not _velocity(hom, x, t, data, H, Ht, mats, work, piv, k1):
+    if not _velocity(hom, x, t, data, opts, H, Ht, mats, work, piv, k1):
         code = _SINGULAR
     while code < 0 and t < 1.0:
         if steps >= max_steps:
@@ -283,7 +348,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
                 xp[i] = b00 * x_prev[i] + b10 * v_prev[i] + b01 * x[i] + b11 * k1[i]
             ok = True
         else:
-            ok = _rk4(hom, x, t, h, data, H, Ht, mats, work, piv)
+            ok = _rk4(hom, x, t, h, data, opts, H, Ht, mats, work, piv)
         if not ok:
             h *= 0.5
             continue
@@ -295,13 +360,13 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
         for it in range(corr_iters):
             if it == 0:
                 hom(xp, t1, data, H, LU, Ht)
-                if not lu_factor(LU, piv, rdiag, n):
+                if not factor(mats, piv, rdiag, n, pairs):
                     break
             else:
                 hom(xp, t1, data, H, mats[1], scratch)
             for i in range(n):
                 dx[i] = H[i]
-            lu_solve(LU, piv, rdiag, dx, n)
+            solve(mats, piv, rdiag, dx, n, pairs, tmp)
             for i in range(n):
                 xp[i] -= dx[i]
             size = _norm(dx, n) / (1.0 + _norm(xp, n))
@@ -326,7 +391,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
             v_prev[i] = k1[i]
             x[i] = xp[i]
             k1[i] = -Ht[i]
-        lu_solve(LU, piv, rdiag, k1, n)
+        solve(mats, piv, rdiag, k1, n, pairs, tmp)
         xnorm = _norm(x, n)
         if xnorm > opts[_MAX_NORM] or xnorm != xnorm:
             code = _DIVERGED
@@ -368,8 +433,8 @@ def track_batch(hom, starts, data, opts, out_x, out_info, n_chunks):
     for chunk in prange(n_chunks):
         H = np.empty(n, np.complex128)
         Ht = np.empty(n, np.complex128)
-        mats = np.empty((2, n, n), np.complex128)
-        work = np.empty((10, n), np.complex128)
+        mats = np.empty((3, n, n), np.complex128)
+        work = np.empty((11, n), np.complex128)
         piv = np.empty(n, np.int64)
         for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
             x = out_x[k]
@@ -391,8 +456,8 @@ def refine_batch(hom, x, data, data_row, opts, out_info, n_chunks):
     for chunk in prange(n_chunks):
         H = np.empty(n, np.complex128)
         Ht = np.empty(n, np.complex128)
-        mats = np.empty((2, n, n), np.complex128)
-        work = np.empty((10, n), np.complex128)
+        mats = np.empty((3, n, n), np.complex128)
+        work = np.empty((11, n), np.complex128)
         piv = np.empty(n, np.int64)
         for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
             _refine(hom, x[k], data[data_row[k]], opts, out_info[k], H, Ht, mats, work, piv)
@@ -403,13 +468,17 @@ def chunk_count() -> int:
     return 8 * numba.get_num_threads()
 
 
-def track(hom, starts: np.ndarray, data: np.ndarray, options: TrackerOptions) -> tuple[np.ndarray, np.ndarray]:
-    """Track every start under every data row: returns x (T, S, n) and info (T, S, 5)."""
+def track(hom, starts: np.ndarray, data: np.ndarray, options: TrackerOptions, pairs: int = 0
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """Track every start under every data row: returns x (T, S, n) and info (T, S, 5).
+
+    ``pairs``: the number of trailing Pythagorean rows on unknown pairs (``Kernels.pairs``).
+    """
     starts = np.ascontiguousarray(starts, dtype=np.complex128)
     data = np.ascontiguousarray(np.atleast_2d(data), dtype=np.complex128)
     n_targets, (n_starts, n) = data.shape[0], starts.shape
     out_x = np.empty((n_targets * n_starts, n), np.complex128)
     out_info = np.empty((n_targets * n_starts, len(INFO_FIELDS)), np.float64)
     if out_x.shape[0]:
-        track_batch(hom, starts, data, options.as_array(), out_x, out_info, chunk_count())
+        track_batch(hom, starts, data, options.as_array(pairs), out_x, out_info, chunk_count())
     return out_x.reshape(n_targets, n_starts, n), out_info.reshape(n_targets, n_starts, len(INFO_FIELDS))

@@ -1,0 +1,139 @@
+"""`make bench`: speed figures with the machine's description (FULL=1 adds the paper-scale PUMA study).
+
+Every figure is measured here, in this run; nothing is copied from elsewhere.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def machine() -> str:
+    cpu = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{cpu}; {os.cpu_count()} cores; numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads); "
+            f"numpy {np.__version__}; Python {platform.python_version()}; {platform.platform()}")
+
+
+def timed(fn, repeat=3):
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def first_run_compile() -> float:
+    script = "from coopws import api; api.solve_points('puma3', [[0.3, 0.2, 0.1]])"
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "COOPWS_CACHE": cache, "NUMBA_CACHE_DIR": os.path.join(cache, "numba")}
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", script], env=env, check=True, capture_output=True)
+        return time.perf_counter() - t
+
+
+def study_run(config: Path, label: str) -> dict:
+    """End-to-end `coopws precompute` in a child (cold output directory, warm kernel cache)."""
+    with tempfile.TemporaryDirectory() as out:
+        code = textwrap.dedent(f"""
+            import resource, sys, time
+            from coopws.cli import main
+            t = time.perf_counter()
+            rc = main(["precompute", {str(config)!r}, "--out", {out!r}, "--quiet"])
+            print("SECONDS", time.perf_counter() - t)
+            print("MAXRSS", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+            sys.exit(rc)
+        """)
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        values = dict(line.split() for line in proc.stdout.splitlines() if line.startswith(("SECONDS", "MAXRSS")))
+        meta_path = next(Path(out).glob("*/metadata.json"))
+        meta = json.loads(meta_path.read_text())
+    return {"study": label, "seconds": float(values["SECONDS"]), "peak_mb": int(values["MAXRSS"]) / 1024,
+            "paths": meta["paths"], "samples": meta["samples"]}
+
+
+def main() -> None:
+    from coopws import api
+    from coopws.postfailure import decomposed
+    from coopws.solve import Solver
+    from coopws.start import start_solution
+    from coopws.systems import coupled_system, ik_system
+    from tests import oracles
+
+    print("machine:", machine())
+    figures = {}
+    figures["first_run_compile_s"] = first_run_compile()
+
+    puma = api.load_robot("puma3")
+    solver = Solver(ik_system(puma), seed=0)
+    targets = np.random.default_rng(0).uniform(-0.9, 0.9, (20_000, 3))
+    solver.solve(targets[:100])
+    for threads in (1, numba.config.NUMBA_NUM_THREADS):
+        numba.set_num_threads(threads)
+        seconds, result = timed(lambda: solver.solve(targets, retry=False))
+        figures[f"puma_ik_us_per_path_{threads}core"] = seconds / result.paths * 1e6
+    figures["puma_ik_mean_steps"] = float(result.steps.mean())
+
+    seconds, sol = timed(lambda: api.solve_points(puma, targets))
+    figures["m1_samples_per_s"] = targets.shape[0] / seconds
+    ik1 = sol.counts
+    solver2 = api.solver_for(ik_system(puma))
+    seg = puma.segment("3")
+    seconds, _ = timed(lambda: decomposed(puma, ik1, seg, 0.9, 0.5, 180.0, solver2, puma))
+    figures["mf_samples_per_s_one_cell_reusing_m1"] = targets.shape[0] / seconds
+    seconds, _ = timed(lambda: oracles.puma3(targets))
+    figures["closed_form_oracle_samples_per_s"] = targets.shape[0] / seconds
+
+    system = coupled_system(puma, "3", puma, 180.0)
+    api.solver_for(system)  # kernels compiled and cached
+    t = time.perf_counter()
+    start = start_solution(system, seed=0, use_cache=False)
+    figures["puma_coupled_start_solve_s"] = time.perf_counter() - t
+    figures["puma_coupled_start_solve_total_degree_s"] = start.stats["seconds"]
+    figures["puma_coupled_start_solutions"] = f"{start.count} of {start.stats['paths']}"
+
+    planar_points = np.random.default_rng(1).uniform(-2, 2, (1_000_000, 2))
+    seconds, sol = timed(lambda: api.solve_points("planar2", planar_points), repeat=1)
+    figures["planar_W1_samples_per_s_at_1e6"] = planar_points.shape[0] / seconds
+    planar = api.load_robot("planar2")
+    seconds, _ = timed(lambda: decomposed(planar, sol.counts, planar.segment("2"), 1.606, 0.406, 180.0,
+                                          api.solver_for(ik_system(planar)), planar), repeat=1)
+    figures["planar_wf_one_cell_samples_per_s_at_1e6"] = planar_points.shape[0] / seconds
+
+    try:
+        from coopws.viewer import update_timing_ms
+        figures["viewer_update_ms_puma_pair"] = update_timing_ms()
+    except ImportError:
+        pass
+
+    studies = [study_run(ROOT / "precompute" / "planar2.toml", "planar2 (paper 2D study, N=1e4, full grids)")]
+    if os.environ.get("FULL"):
+        studies.append(study_run(ROOT / "precompute" / "puma.toml", "puma (paper scale: 7.68e6 post-failure points)"))
+    figures["studies"] = studies
+    figures["bench_peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    for key, value in figures.items():
+        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+
+
+if __name__ == "__main__":
+    main()
