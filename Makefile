@@ -4,6 +4,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SCALE ?= default
+DATASETS ?= datasets
+# make site: SCALE=default (or small) uses precompute/small/*.toml; SCALE=paper the paper-scale precompute/*.toml
+SITE_CONFIGS := $(if $(filter paper,$(SCALE)),$(wildcard precompute/*.toml),$(wildcard precompute/small/*.toml))
 
 .PHONY: help install test test-fast bench site view chromium clean
 
@@ -26,6 +29,16 @@ test-fast: $(STAMP)  ## the quick loop: everything not marked slow or browser
 
 bench: $(STAMP)  ## benchmark figures (µs per path, samples/s, study times, peak memory)
 	$(BIN)/python -m benchmarks.run
+
+ROBOT ?= puma3
+view: $(STAMP)  ## live 3D view at a point: make view POINT="X Y Z" [ROBOT=puma3] [ARGS="--delta 0.9 --a 0.5 --segment 3"]
+	@test -n "$(POINT)" || { echo 'make view: give the point, e.g. make view POINT="0.3 0.2 0.1"' >&2; exit 2; }
+	$(BIN)/coopws view $(ROBOT) $(POINT) $(ARGS)
+
+site: $(STAMP)  ## the offline report in public/ (SCALE=paper for the paper's scale); open public/index.html
+	@set -e; dirs=""; for cfg in $(SITE_CONFIGS); do \
+	  d=$$($(BIN)/coopws precompute $$cfg --out $(DATASETS) --quiet | tail -n 1); dirs="$$dirs $$d"; done; \
+	$(BIN)/coopws site --datasets $$dirs --out public
 
 chromium:  ## install Debian's chromium for the browser tests when it is missing
 	@command -v chromium >/dev/null 2>&1 || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }

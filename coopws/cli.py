@@ -55,6 +55,24 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--json", action="store_true", help="print one JSON object per point")
     from .study_cli import add_study_verbs
     add_study_verbs(verbs, _add_failure_args, _float)
+
+    view = verbs.add_parser("view", help="live 3D view of the configurations at a point (viser)",
+                            description="Serve a live 3D view (viser, on 127.0.0.1) of every configuration at a "
+                                        "point, pre-failure or, with --delta, --a and --segment, post-failure; "
+                                        "the GUI moves the point and the grasp and re-solves. Ctrl-C stops it.")
+    view.add_argument("robot", help="built-in name (see `coopws robots`) or a robot TOML file")
+    view.add_argument("coords", nargs="*", type=_coords, metavar="X Y [Z]", help="the point (negative values work)")
+    _add_failure_args(view)
+    view.add_argument("--study", type=Path, metavar="DATASET",
+                      help="a study dataset directory: its samples as a point cloud coloured by m1")
+    view.add_argument("--port", type=int, default=8080, help="port on 127.0.0.1 (default 8080; 0: any free one)")
+
+    site = verbs.add_parser("site", help="render the offline static report from finished datasets",
+                            description="Render the static report (HTML, plotly.js, data downloads) from finished "
+                                        "datasets. Each --datasets path is a dataset or a directory of datasets.")
+    site.add_argument("--datasets", type=Path, nargs="+", default=[Path("datasets")],
+                      help="dataset directories, or directories holding them (default: datasets)")
+    site.add_argument("--out", type=Path, default=Path("public"), help="output directory (default: public)")
     return parser
 
 
@@ -191,6 +209,13 @@ def cmd_view(args) -> None:
     print("coopws view: stopped", flush=True)
 
 
+def cmd_site(args) -> None:
+    from .site import build_site
+
+    out = build_site(args.datasets, args.out)
+    print(out / "index.html")
+
+
 def _grasp(robot, segment, q1, a) -> list[float]:
     from .postfailure import grasp_points
 
@@ -212,7 +237,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         from .study_cli import handlers
-        {"robots": cmd_robots, "solve": cmd_solve, **handlers()}[args.verb](args)
+        {"robots": cmd_robots, "solve": cmd_solve, "view": cmd_view, "site": cmd_site, **handlers()}[args.verb](args)
     except InputError as exc:
         print(f"coopws: error: {exc}", file=sys.stderr)
         return 2

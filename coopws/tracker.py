@@ -46,9 +46,9 @@ class TrackerOptions:
     min_step: float = 1e-12
     max_step: float = 1.0
     max_steps: int = 400
-    predictor_tol: float = 3e-3  # target size of the first Newton correction (relative)
+    predictor_tol: float = 1e-2  # target size of the first Newton correction (relative)
     corrector_tol: float = 1e-5  # a step is accepted when the Newton update is below this
-    max_corrector_iters: int = 3
+    max_corrector_iters: int = 5  # one factorisation, then cheap chord iterations
     final_tol: float = 1e-13  # endpoint Newton refinement tolerance (relative)
     final_iters: int = 6
     residual_tol: float = 1e-9  # endpoint residual, relative to max(1, |x|)
@@ -75,7 +75,7 @@ class TrackerOptions:
 
 PRESETS = {
     "default": TrackerOptions(),
-    "fast": TrackerOptions(predictor_tol=1e-2, corrector_tol=1e-4),
+    "fast": TrackerOptions(predictor_tol=3e-2, corrector_tol=1e-4),
     "conservative": TrackerOptions(predictor_tol=1e-5, corrector_tol=1e-8, initial_step=0.05, max_step=0.1,
                                    max_growth=2.0, max_steps=4000),
 }
@@ -325,6 +325,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
     t = 0.0
     steps = 0
     code = -1
+    rejected = False
     if not _velocity(hom, x, t, data, opts, H, Ht, mats, work, piv, k1):
         code = _SINGULAR
     while code < 0 and t < 1.0:
@@ -351,6 +352,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
             ok = _rk4(hom, x, t, h, data, opts, H, Ht, mats, work, piv)
         if not ok:
             h *= 0.5
+            rejected = True
             continue
         # Newton corrector at t + h: one fresh factorisation, then chord iterations with it
         t1 = t + h
@@ -382,6 +384,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
                 break
         if not converged:
             h *= 0.5
+            rejected = True
             continue
         # accept; the next k1 reuses the corrector's factorisation (taken within the tolerance)
         t_prev = t
@@ -399,10 +402,13 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
         if hom_index >= 0 and t > 0.9 and abs(x[hom_index]) < opts[_INF_TOL] * xnorm:
             code = _AT_INFINITY
             break
+        # no growth right after a rejection: the error estimate was just wrong at this size
+        growth = 1.0 if rejected else opts[_MAX_GROWTH]
+        rejected = False
         if first > 0.0:
-            h *= min(opts[_MAX_GROWTH], max(0.5, 0.9 * (pred_tol / first) ** (0.25 if hermite else 0.2)))
+            h *= min(growth, max(0.5, 0.9 * (pred_tol / first) ** (0.25 if hermite else 0.2)))
         else:
-            h *= opts[_MAX_GROWTH]
+            h *= growth
         if h > max_step:
             h = max_step
     info[1] = steps

@@ -1,0 +1,253 @@
+"""The static report: built from two tiny studies, checked as files and in headless Chromium."""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+
+import pytest
+
+from coopws.dataset import precompute
+from coopws.site import build_site
+from coopws.study import load_study
+
+PLANAR = """
+name = "planar2"
+robot1 = "planar2"
+yaw2_deg = 180.0
+box = [[-2.0, 2.0], [-2.0, 2.0]]
+samples = 400
+seed = 1
+sampler = "mc"
+delta = { start = 0.01, stop = 4.0, num = 3 }
+a = { start = 0.01, stop = 1.0, num = 3 }
+segments = ["1", "2"]
+lam = [0.0, "1/3", 1.0]
+[maps]
+resolution = 21
+[[maps.cells]]
+delta = 1.87
+a = 1.0
+segment = "1"
+"""
+
+PUMA = """
+name = "puma"
+robot1 = "puma3"
+yaw2_deg = 180.0
+box = [[-0.9, 0.9], [-0.9, 0.9], [-0.9, 0.9]]
+samples = 200
+seed = 1
+sampler = "mc"
+delta = { start = 0.0, stop = 1.8, num = 2 }
+a = { start = 0.01, stop = 1.0, num = 2 }
+segments = ["3"]
+lam = [0.0, "1/3", 1.0]
+[maps]
+resolution = 11
+slices = ["x=0", "y=0", "z=0"]
+[[maps.cells]]
+delta = 0.84
+a = 0.5
+segment = "3"
+"""
+
+URL_RE = re.compile(r"(?:https?:)?//[a-z0-9.-]+\.[a-z]{2,}", re.I)
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=angle", "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run"]
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    root = tmp_path_factory.mktemp("site")
+    datasets = []
+    for name, text in (("planar2", PLANAR), ("puma", PUMA)):
+        cfg = root / f"{name}.toml"
+        cfg.write_text(text)
+        datasets.append(precompute(load_study(cfg), root / "datasets", quiet=True))
+    out1, out2 = build_site([root / "datasets"], root / "public1"), build_site(datasets, root / "public2")
+    return {"root": root, "datasets": datasets, "out": out1, "again": out2}
+
+
+class _Refs(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs, self.ids = [], set()
+
+    def handle_starttag(self, tag, attrs):
+        for key, value in attrs:
+            if key in ("href", "src") and value is not None:
+                self.refs.append(value)
+            if key == "id":
+                self.ids.add(value)
+
+
+def _pages(out: Path) -> list[Path]:
+    return sorted(out.glob("*.html"))
+
+
+def test_pages_exist(site):
+    names = {p.name for p in _pages(site["out"])}
+    assert {"index.html", "robot-planar2.html", "robot-puma3.html", "planar2-maps.html", "planar2-omega.html",
+            "planar2-measures.html", "planar2-method.html", "puma-maps.html", "puma-omega.html"} <= names
+    assert (site["out"] / "assets" / "plotly.min.js").stat().st_size > 1_000_000
+    assert len(list((site["out"] / "assets").glob("plotly*.js"))) == 1
+
+
+def test_every_internal_link_and_asset_resolves(site):
+    out = site["out"]
+    for page in _pages(out):
+        parser = _Refs()
+        parser.feed(page.read_text(encoding="utf-8"))
+        assert parser.refs, page
+        for ref in parser.refs:
+            parsed = urlparse(ref)
+            assert not parsed.scheme and not parsed.netloc, f"{page.name}: non-relative link {ref}"
+            if parsed.path:
+                target = (page.parent / unquote(parsed.path)).resolve()
+                assert target.is_file(), f"{page.name}: {ref} does not resolve"
+                assert out.resolve() in target.parents, f"{page.name}: {ref} leaves the site"
+            if parsed.fragment and not parsed.path:
+                assert parsed.fragment in parser.ids, f"{page.name}: dangling #{parsed.fragment}"
+
+
+def test_no_external_url_in_pages_or_own_assets(site):
+    out = site["out"]
+    texts = [*_pages(out), out / "assets" / "style.css", out / "assets" / "lambda.js"]
+    for path in texts:
+        text = path.read_text(encoding="utf-8")
+        assert not URL_RE.findall(text), f"{path.name}: {URL_RE.findall(text)[:3]}"
+        assert "plot.ly" not in text and "plotly.com" not in text, path.name
+
+
+def test_every_figure_has_its_data_beside_it(site):
+    out = site["out"]
+    for page in _pages(out):
+        html = page.read_text(encoding="utf-8")
+        for fid in re.findall(r'<figure class="plot" id="fig-([^"]+)"', html):
+            assert (out / "data" / f"{fid}.csv").is_file() and (out / "data" / f"{fid}.parquet").is_file(), fid
+
+
+def test_content(site):
+    out = site["out"]
+    maps = (out / "planar2-maps.html").read_text(encoding="utf-8")
+    assert "coopws view planar2 %{x:.6g} %{y:.6g} --delta 1.87 --a 1 --segment 1 --yaw2 180" in maps
+    assert "real, outside limits" in maps
+    puma = (out / "puma-maps.html").read_text(encoding="utf-8")
+    assert "coopws view puma3 0 %{x:.6g} %{y:.6g}" in puma  # the x=0 slice: x fixed, (y, z) hovered
+    assert "puma-slices3d-w1" in puma
+    measures = (out / "planar2-measures.html").read_text(encoding="utf-8")
+    assert "Table 2" in measures and "(exact |W1|)" in measures
+    omega = (out / "planar2-omega.html").read_text(encoding="utf-8")
+    assert omega.count('class="lam-slider"') == 4  # 2 segments × (held, pairs)
+    method = (out / "puma-method.html").read_text(encoding="utf-8")
+    assert "total degree" in method and "coopws precompute precompute/puma.toml" in method
+
+
+def test_two_builds_are_byte_identical(site):
+    a, b = site["out"], site["again"]
+    files_a = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    files_b = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
+    assert files_a == files_b
+    for rel in files_a:
+        assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
+
+
+def test_cli_bad_input_is_one_line_exit_2(tmp_path):
+    cmd = [sys.executable, "-m", "coopws.cli", "site", "--datasets", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--datasets" in proc.stderr
+    (tmp_path / "empty").mkdir()
+    cmd[5] = str(tmp_path / "empty")
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 2 and "no finished coopws dataset" in proc.stderr
+
+
+# ---- in a real browser -----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def browser():
+    if not os.path.exists(CHROMIUM) and shutil.which("chromium") is None:
+        pytest.skip("chromium is not installed (make chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM if os.path.exists(CHROMIUM) else shutil.which("chromium"),
+                              args=ARGS)
+        yield b
+        b.close()
+
+
+def _open(browser, page_path: Path, site_root: Path):
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    errors, outside = [], []
+    root = site_root.resolve().as_uri()
+    page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.on("request", lambda req: outside.append(req.url) if not req.url.startswith(root + "/")
+            and not req.url.startswith("data:") else None)
+    page.goto(page_path.resolve().as_uri(), wait_until="load")
+    return page, errors, outside
+
+
+RENDERED = """() => Array.from(document.querySelectorAll('.plotly-graph-div')).map(d =>
+    [d.id, !!(d.querySelector('.main-svg') && (d.querySelector('.plot .trace, .plot path, .heatmaplayer image, .contourlayer path')
+     || d.querySelector('canvas')))])"""
+
+
+@pytest.mark.browser
+def test_every_page_renders_offline_without_errors(site, browser):
+    out = site["out"]
+    for path in _pages(out):
+        page, errors, outside = _open(browser, path, out)
+        page.wait_for_function("() => Array.from(document.querySelectorAll('.plotly-graph-div'))"
+                               ".every(d => d.querySelector('.main-svg'))", timeout=30000)
+        rendered = page.evaluate(RENDERED)
+        assert all(ok for _, ok in rendered), f"{path.name}: not rendered {[i for i, ok in rendered if not ok]}"
+        assert len(rendered) == len(re.findall(r'class="plotly-graph-div"', path.read_text(encoding="utf-8")))
+        if path.name.endswith("-maps.html") or path.name.startswith("robot-puma"):
+            gl = page.evaluate("() => document.querySelectorAll('.plotly-graph-div canvas').length")
+            assert gl > 0 or "planar2" in path.name, path.name  # the 3D scenes drew with WebGL
+        assert errors == [], f"{path.name}: console errors {errors[:3]}"
+        assert outside == [], f"{path.name}: requests outside the site {outside[:3]}"
+        page.close()
+
+
+@pytest.mark.browser
+def test_lambda_slider_recomputes_contour_and_optimum(site, browser):
+    out = site["out"]
+    page, errors, outside = _open(browser, out / "planar2-omega.html", out)
+    page.wait_for_function("() => document.querySelector('[data-role=optimum]').textContent.length > 0")
+    fid = page.evaluate("() => document.querySelector('.lambda-control').dataset.fig")
+    box = f'.lambda-control[data-fig="{fid}"]'
+    z_before = page.evaluate(f"() => JSON.stringify(document.getElementById('{fid}').data[0].z)")
+    text_before = page.text_content(f"{box} [data-role=optimum]")
+    assert "Ω" in text_before and "cells tied" in text_before  # λ = 1/3 is stored: exact ties shown
+    out_dir = site["root"]
+    page.screenshot(path=str(out_dir / "omega.png"), full_page=True)
+    seen = set()
+    for value in (0, 300, 45):  # λ = 0, 1 (stored) and 0.15 (recomputed only)
+        page.eval_on_selector(f"{box} .lam-slider", "(el, v) => { el.value = v; el.dispatchEvent(new Event('input')); }",
+                              value)
+        z = page.evaluate(f"() => JSON.stringify(document.getElementById('{fid}').data[0].z)")
+        text = page.text_content(f"{box} [data-role=optimum]")
+        assert z != z_before
+        assert page.text_content(f"{box} .lam-value") == f"{value / 300:.3f}"
+        seen.add(text)
+    assert text_before not in seen and len(seen) == 3
+    assert "stored λ only" in text
+    page.screenshot(path=str(out_dir / "omega-lam015.png"), full_page=True)
+    shots = Path(__file__).resolve().parent.parent / "test-output"
+    shots.mkdir(exist_ok=True)
+    shutil.copyfile(out_dir / "omega.png", shots / "site-omega.png")
+    index, errs, _ = _open(browser, out / "index.html", out)
+    index.screenshot(path=str(shots / "site-index.png"), full_page=True)
+    assert errors == [] and errs == [] and outside == []
+    page.close()
+    index.close()
