@@ -17,8 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .codegen import CODEGEN_VERSION
 from .errors import InputError
 from .robots import Robot, load_robot
+from .start import START_VERSION
+from .tracker import TrackerOptions
 
 _KEYS = {"name", "robot1", "robot2", "yaw2_deg", "box", "samples", "seed", "sampler", "replicates", "chunk_size",
          "delta", "a", "segments", "lam", "maps"}
@@ -75,6 +78,7 @@ class Study:
         data["robot1_model"] = self.r1.digest_fields()
         data["robot2_model"] = self.r2.digest_fields()
         data["coopws"] = __version__
+        data["numerics"] = {"codegen": CODEGEN_VERSION, "start": START_VERSION, "tracker": asdict(TrackerOptions())}
         return data
 
     @property

@@ -1,0 +1,322 @@
+"""`coopws view`: the scene matches `coopws solve`, live updates, bad input, the port, a real browser."""
+import json
+import queue
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coopws import cli, viewer
+from coopws.errors import InputError
+from coopws.postfailure import from_robot2_frame
+from coopws.robots import load_robot
+
+COOPWS = str(Path(sys.executable).with_name("coopws"))
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=angle", "--use-angle=swiftshader",
+                 "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run"]
+PUMA_Q, PUMA_CASE = (0.3, 0.2, 0.1), (0.9, 0.5, "3")
+
+
+def solve_json(capsys, *args) -> dict:
+    capsys.readouterr()  # drop what came before (viser's banner)
+    assert cli.main(["solve", *map(str, args), "--json"]) == 0
+    return json.loads(capsys.readouterr().out.splitlines()[0])
+
+
+def failure_args(case):
+    return [] if case is None else ["--delta", case[0], "--a", case[1], "--segment", case[2]]
+
+
+def port_is_free(port: int) -> bool:
+    probe = socket.socket()
+    probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds
+    try:
+        probe.bind(("127.0.0.1", port))
+        return True
+    except OSError:
+        return False
+    finally:
+        probe.close()
+
+
+def expected_midpoints(robot, entry, case) -> np.ndarray:
+    """Link midpoints of one `coopws solve` entry, from its joint angles alone."""
+    arms = [(np.radians(entry["joints_deg"]), None)]
+    if case is not None:
+        arms.append((np.radians(entry["joints2_deg"]), case[0]))
+    mids = []
+    for q, delta in arms:
+        pts = viewer.arm_polyline(robot, q)
+        if delta is not None:
+            pts = from_robot2_frame(pts, delta, 180.0)
+        pts = viewer.lift3(pts)
+        mids.append(((pts[:-1] + pts[1:]) / 2)[viewer.link_mask(robot)])
+    return np.vstack(mids)
+
+
+def assert_scene_matches_solve(app, robot, record, case):
+    entries = record["configurations"]
+    configs = app.solution.configurations
+    assert len(configs) == len(entries) > 0
+    for c, e in zip(configs, entries):
+        np.testing.assert_allclose(np.degrees(c.q1), e["joints_deg"], atol=1e-8)
+        if case is not None:
+            np.testing.assert_allclose(np.degrees(c.q2), e["joints2_deg"], atol=1e-8)
+        assert c.within_limits == e["within_limits"]
+    # one dropdown entry and one ghost arm (pair) per configuration, each where its angles put it
+    assert len(app.gui_config.options) == len(entries)
+    ghosts = np.asarray(app.nodes["/ghosts/links"].batched_positions, dtype=float)
+    expected = np.vstack([expected_midpoints(robot, e, case) for e in entries])
+    assert ghosts.shape == expected.shape
+    np.testing.assert_allclose(ghosts, expected, atol=1e-5)
+    per_config = expected.shape[0] // len(entries)
+    assert np.asarray(app.nodes["/arms/links"].batched_positions).shape[0] == per_config
+
+
+@pytest.fixture
+def puma_pair():
+    app = viewer.ViewerApp("puma3", PUMA_Q, PUMA_CASE, port=0)
+    yield app
+    app.stop()
+
+
+@pytest.mark.parametrize("robot, point, case", [
+    ("puma3", PUMA_Q, PUMA_CASE),
+    ("puma3", (-0.2, 0.35, 0.25), None),
+    ("planar2", (1.0, 0.5), (1.5, 0.5, "2")),
+    ("planar2", (-0.7, 1.1), None),
+])
+def test_scene_draws_one_configuration_per_solve_entry(capsys, robot, point, case):
+    record = solve_json(capsys, robot, *point, *failure_args(case))
+    with viewer.ViewerApp(robot, point, case, port=0) as app:
+        assert_scene_matches_solve(app, load_robot(robot), record, case)
+        if case is not None:
+            assert f"m_f = **{record['m_f']}**" in app.gui_panel.content
+            assert f"n_pairs = **{record['n_pairs']}**" in app.gui_panel.content
+
+
+def test_delta_through_the_gui_handle_redraws(capsys, puma_pair):
+    app = puma_pair
+    before = np.asarray(app.nodes["/ghosts/links"].batched_positions).copy()
+    app.gui_delta.value = 1.1  # what a client's slider move does: the handle's callbacks run
+    assert app.solution.case[0] == pytest.approx(1.1)
+    np.testing.assert_allclose(app.nodes["/base2"].position[0], 1.1)
+    after = np.asarray(app.nodes["/ghosts/links"].batched_positions)
+    assert after.shape != before.shape or not np.allclose(after, before)
+    record = solve_json(capsys, "puma3", *PUMA_Q, "--delta", 1.1, "--a", 0.5, "--segment", 3)
+    assert_scene_matches_solve(app, load_robot("puma3"), record, (1.1, 0.5, "3"))
+    assert "δ = 1.100" in app.gui_panel.content
+
+
+def test_point_a_segment_setters_and_selection(capsys, puma_pair):
+    app = puma_pair
+    assert app.set_point((0.25, -0.3, 0.2)) and app.set_a(0.25) and app.set_segment("tool")
+    record = solve_json(capsys, "puma3", 0.25, -0.3, 0.2, "--delta", 0.9, "--a", 0.25, "--segment", "tool")
+    assert_scene_matches_solve(app, load_robot("puma3"), record, (0.9, 0.25, "tool"))
+    assert app.set_segment(None)  # back to before the failure: robot 1 alone
+    record = solve_json(capsys, "puma3", 0.25, -0.3, 0.2)
+    assert_scene_matches_solve(app, load_robot("puma3"), record, None)
+    assert "/base2" not in app.nodes and "/points/P" not in app.nodes
+    app.select(len(app.gui_config.options) - 1)
+    assert app.selected_index() == len(app.gui_config.options) - 1
+    app.gui_ghosts.value = False
+    assert "/ghosts/links" not in app.nodes
+
+
+def test_bad_input_while_running_is_a_gui_message_and_the_server_keeps_serving(puma_pair):
+    app = puma_pair
+    q_before = np.array(app.nodes["/points/Q"].position)
+    app.gui_point[0].value = 5.0
+    assert "point: outside the box" in app.gui_status.content
+    np.testing.assert_allclose(app.nodes["/points/Q"].position, q_before)  # the last valid scene stays
+    with urllib.request.urlopen(app.url, timeout=10) as page:
+        assert page.status == 200
+    app.gui_point[0].value = 0.3
+    assert "error" not in app.gui_status.content
+    assert not app.set_segment("9")
+    assert "segment: no such segment on puma3" in app.gui_status.content
+    assert not app.set_a(1.5) and "--a" in app.gui_status.content
+    assert app.set_delta(0.95) and "error" not in app.gui_status.content
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["puma3", "5", "0", "0"], "point: outside the box"),
+    (["puma3", "-0.95", "0", "0"], "point: outside the box"),
+    (["puma3", "0.3", "0.2"], "point: puma3 needs 3 coordinates"),
+    (["puma3", "0.3", "0.2", "0.1", "--delta", "0.9", "--a", "0.5", "--segment", "9"], "segment: no such segment"),
+    (["puma3", "0.3", "0.2", "0.1", "--delta", "0.9"], "--a: is needed"),
+    (["puma3", "0.3", "0.2", "0.1", "--study", "/nonexistent/dataset"], "--study: no such dataset directory"),
+    (["puma3", "0.3", "0.2", "0.1", "--port", "70000"], "--port: must lie in 0..65535"),
+])
+def test_bad_input_at_start_is_one_line_and_exit_2(capsys, argv, field):
+    assert cli.main(["view", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("coopws: error: ") and err.count("\n") == 1 and field in err
+
+
+def test_busy_port_at_start_is_an_error(capsys):
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        port = holder.getsockname()[1]
+        assert cli.main(["view", "planar2", "1", "0.5", "--port", str(port)]) == 2
+        err = capsys.readouterr().err
+        assert err == f"coopws: error: --port: is busy on 127.0.0.1 (got {port})\n"
+
+
+@pytest.fixture(scope="module")
+def planar_study(tmp_path_factory):
+    from coopws.dataset import precompute
+    from coopws.study import parse_study
+
+    config = {"name": "viewer", "robot1": "planar2", "box": [[-2, 2], [-2, 2]], "samples": 400, "seed": 3,
+              "chunk_size": 400, "delta": [1.5], "a": [0.5], "segments": ["2"], "lam": [0.0], "maps": {"resolution": 5}}
+    return precompute(parse_study(config), tmp_path_factory.mktemp("study"), quiet=True)
+
+
+def test_study_cloud_and_slice(planar_study):
+    import pandas as pd
+
+    samples = pd.read_parquet(planar_study / "samples.parquet")
+    with viewer.ViewerApp("planar2", (1.0, 0.5), (1.5, 0.5, "2"), study=planar_study, port=0) as app:
+        cloud = app.nodes["/study"]
+        assert len(cloud.points) == len(samples)
+        np.testing.assert_array_equal(cloud.colors, viewer.multiplicity_rgb(samples["m1"].to_numpy()))
+        app.gui_slice.value = "x = 0"  # |x| < 4/40
+        band = np.abs(samples["x"].to_numpy()) < 0.1
+        assert 0 < band.sum() < len(samples)
+        np.testing.assert_allclose(np.asarray(app.nodes["/study"].points)[:, 0], samples["x"][band], atol=1e-6)
+        assert f"{band.sum()} shown" in app.gui_study.content
+
+
+def test_malformed_study_is_an_input_error(tmp_path, planar_study):
+    import shutil
+
+    puma = load_robot("puma3")
+    with pytest.raises(InputError, match="--study: is a study of robot planar2, not of puma3"):
+        viewer.load_study(planar_study, puma)
+    broken = tmp_path / "broken"
+    shutil.copytree(planar_study, broken)
+    (broken / "metadata.json").write_text("{not json")
+    with pytest.raises(InputError, match="--study: .*not readable JSON"):
+        viewer.load_study(broken, load_robot("planar2"))
+    (broken / "metadata.json").unlink()
+    with pytest.raises(InputError, match="metadata.json is missing"):
+        viewer.load_study(broken, load_robot("planar2"))
+    import pandas as pd
+
+    shutil.copy(planar_study / "metadata.json", broken / "metadata.json")
+    pd.read_parquet(planar_study / "samples.parquet").drop(columns=["out1"]).to_parquet(broken / "samples.parquet")
+    with pytest.raises(InputError, match="column out1 is missing"):
+        viewer.load_study(broken, load_robot("planar2"))
+    (broken / "samples.parquet").write_text("not parquet")
+    with pytest.raises(InputError, match="not a readable parquet file"):
+        viewer.load_study(broken, load_robot("planar2"))
+
+
+def test_pure_helpers():
+    box = viewer.default_box(load_robot("puma3"))
+    assert box.tolist() == [[-0.9, 0.9]] * 3
+    other = load_robot("planar2")
+    assert viewer.default_box(other).tolist() == [[-2.0, 2.0]] * 2
+    pts = np.array([[0.01, 0.5, 0.0], [0.5, 0.01, 0.3], [0.1, 0.1, 0.1]])
+    assert viewer.slice_mask(pts, "x = 0", box).tolist() == [True, False, False]  # band 1.8/40 = 0.045
+    assert viewer.slice_mask(pts, "y = 0", box).tolist() == [False, True, False]
+    assert viewer.slice_mask(pts, viewer.ALL_SAMPLES, box).all()
+    # the unit z-cylinder rotated by each wxyz lies along its segment, including straight down
+    starts = np.zeros((3, 3))
+    ends = np.array([[1.0, 2.0, 2.0], [0.0, 0.0, -2.0], [0.0, 0.0, 3.0]])
+    pos, wxyz, scale = viewer.cylinder_instances(starts, ends, 0.1)
+    for q, e, s in zip(wxyz, ends, scale):
+        w, x, y, z = q
+        rz = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+        np.testing.assert_allclose(rz * s[2], e, atol=1e-12)
+    np.testing.assert_allclose(pos, ends / 2)
+
+
+def test_update_time_for_the_puma_pair_is_within_budget(puma_pair):
+    assert viewer.update_timing_ms(puma_pair, n=10) <= 100.0
+
+
+def test_stop_frees_the_port():
+    app = viewer.ViewerApp("planar2", (1.0, 0.5), port=0)
+    port = app.port
+    with urllib.request.urlopen(app.url, timeout=10) as page:
+        assert page.status == 200
+    assert not port_is_free(port)
+    app.stop()
+    assert port_is_free(port)
+
+
+def test_cli_serves_until_ctrl_c():
+    proc = subprocess.Popen([COOPWS, "view", "planar2", "1", "0.5", "--port", "0"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
+    try:
+        deadline, port = time.monotonic() + 60, None
+        while port is None and time.monotonic() < deadline:
+            try:
+                match = re.search(r"serving http://127\.0\.0\.1:(\d+) ", lines.get(timeout=1))
+            except queue.Empty:
+                assert proc.poll() is None, proc.stderr.read()
+                continue
+            port = int(match.group(1)) if match else None
+        assert port, "the server never said where it serves"
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}", timeout=10) as page:
+            assert page.status == 200
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    time.sleep(0.2)  # the reader thread drains what is left
+    rest = []
+    while not lines.empty():
+        rest.append(lines.get())
+    assert "coopws view: stopped\n" in rest
+    assert "Traceback" not in proc.stderr.read()
+    assert port_is_free(port)
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium at /usr/bin/chromium")
+def test_headless_chromium_connects_without_console_errors():
+    from playwright.sync_api import sync_playwright
+
+    app = viewer.ViewerApp("puma3", PUMA_Q, PUMA_CASE, port=0)
+    problems = []
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+            try:
+                page = browser.new_page()
+                page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+                page.on("pageerror", lambda exc: problems.append(str(exc)))
+                page.goto(app.url)
+                deadline = time.monotonic() + 30
+                while not app.server.get_clients() and time.monotonic() < deadline:
+                    time.sleep(0.1)
+                assert app.server.get_clients(), "the page never connected"
+                page.get_by_text("Point Q").wait_for(timeout=20_000)
+                page.get_by_text("n_pairs", exact=False).first.wait_for(timeout=20_000)
+                app.set_delta(1.1)  # a live update reaches the connected client
+                page.get_by_text("δ = 1.100", exact=False).first.wait_for(timeout=20_000)
+                page.wait_for_timeout(500)
+            finally:
+                browser.close()
+    finally:
+        port = app.port
+        app.stop()
+    assert problems == []
+    assert port_is_free(port)
