@@ -1,9 +1,11 @@
 """Numba predictor-corrector path tracker, batched over (target, start) pairs, parallel over paths.
 
 One compiled tracker serves every system: the homotopy is passed as a first-class function
-of signature ``codegen.HOMOTOPY_SIG``. Per step: an RK4 predictor for dx/dt = -Hx^{-1} Ht
-(its first stage reuses the corrector's last factorisation), a Newton corrector, and a step
-size chosen from the first Newton correction (the predictor's error, O(h^5)). Every endpoint
+of signature ``codegen.HOMOTOPY_SIG``. Per step: an RK4 predictor for
+dx/dt = -Hx^{-1} Ht (its first stage reuses the corrector's last factorisation), a Newton
+corrector (one factorisation, then chord iterations), and a step size chosen from the first
+Newton correction (the predictor's error, O(h^5) for RK4). Jacobians whose trailing rows are
+the Pythagorean identities are factored by eliminating those rows first. Every endpoint
 is Newton-refined at t = 1 and its residual and condition number are re-evaluated there
 (a converged path is not trusted on the tracker's word alone).
 """
@@ -42,7 +44,7 @@ _SUCCESS, _SINGULAR, _MIN_STEP_HIT, _MAX_STEPS_HIT, _DIVERGED, _RESIDUAL, _AT_IN
 
 @dataclass(frozen=True)
 class TrackerOptions:
-    initial_step: float = 0.3
+    initial_step: float = 0.5
     min_step: float = 1e-12
     max_step: float = 1.0
     max_steps: int = 400
@@ -56,8 +58,7 @@ class TrackerOptions:
     max_norm: float = 1e8
     homogeneous_index: int = -1  # >= 0: projective tracking, this coordinate is x0
     infinity_tol: float = 1e-9  # |x0| / |x| below this (late in the path) means AT_INFINITY
-    predictor: int = 0  # 0: RK4 every step; 1: cubic Hermite from the last two points (RK4 first)
-    max_growth: float = 4.0  # largest step-size increase after an accepted step
+    max_growth: float = 2.0  # largest step-size increase after an accepted step
 
     @classmethod
     def preset(cls, name: str) -> "TrackerOptions":
@@ -82,8 +83,8 @@ PRESETS = {
 
 # indices into the options array (the dataclass field order)
 (_INIT_STEP, _MIN_STEP, _MAX_STEP, _MAX_STEPS, _PRED_TOL, _CORR_TOL, _CORR_ITERS, _FINAL_TOL, _FINAL_ITERS,
- _RES_TOL, _COND_MAX, _MAX_NORM, _HOM_INDEX, _INF_TOL, _PREDICTOR, _MAX_GROWTH) = range(16)
-_PAIRS = 16  # appended by ``options_array``: the Jacobian's pair structure (0: dense)
+ _RES_TOL, _COND_MAX, _MAX_NORM, _HOM_INDEX, _INF_TOL, _MAX_GROWTH) = range(15)
+_PAIRS = 15  # appended by ``options_array``: the Jacobian's pair structure (0: dense)
 INFO_FIELDS = ("code", "steps", "t", "residual", "cond")
 
 _jit = dict(cache=True, nogil=True, error_model="numpy", fastmath=False)
@@ -138,18 +139,21 @@ def lu_solve(LU, piv, rdiag, b, n):
         b[i] = acc * rdiag[i]
 
 
-@numba.njit(types.boolean(types.complex128[:, :, ::1], types.int64[::1], types.complex128[::1], types.int64,
-                          types.int64), **_inline)
-def factor(mats, piv, rdiag, n, pairs):
-    """Factor the Jacobian in mats[0]; False when it is singular.
+_C1, _C2, _I1 = types.complex128[::1], types.complex128[:, ::1], types.int64[::1]
+# the linear-algebra state: Jacobian A, Schur complement R, pivots, reciprocal pivots, scratch
+_LINALG = (_C2, _C2, _I1, _C1, _C1)
 
-    pairs = 0: dense LU in place. pairs = P > 0: the last P rows are c_j^2 + s_j^2 = 1 on the
-    unknown pair (2j, 2j+1); each such row eliminates the larger-pivot unknown of its pair,
-    and the P x P Schur complement (in mats[2]) gets a dense LU: an 8x cheaper factorisation.
+
+@numba.njit(types.boolean(_C2, _C2, _I1, _C1, types.int64, types.int64), **_inline)
+def factor(A, R, piv, rdiag, n, pairs):
+    """Factor the Jacobian A; False when it is singular.
+
+    pairs = 0: dense LU of A in place. pairs = P > 0: the last P rows are c_j^2 + s_j^2 = 1 on
+    the unknown pair (2j, 2j+1); each such row eliminates the larger-pivot unknown of its pair,
+    and the P x P Schur complement R gets a dense LU: an 8x cheaper factorisation.
     """
     if pairs == 0:
-        return lu_factor(mats[0], piv, rdiag, n)
-    A, R = mats[0], mats[2]
+        return lu_factor(A, piv, rdiag, n)
     for j in range(pairs):
         row = pairs + j
         c, s = A[row, 2 * j], A[row, 2 * j + 1]
@@ -170,14 +174,12 @@ def factor(mats, piv, rdiag, n, pairs):
     return lu_factor(R, piv, rdiag, pairs)
 
 
-@numba.njit(types.void(types.complex128[:, :, ::1], types.int64[::1], types.complex128[::1], types.complex128[::1],
-                       types.int64, types.int64, types.complex128[::1]), **_inline)
-def solve(mats, piv, rdiag, b, n, pairs, tmp):
-    """b <- A^{-1} b with the factorisation from ``factor``; ``tmp`` is an n-vector of scratch."""
+@numba.njit(types.void(*_LINALG, _C1, types.int64, types.int64), **_inline)
+def solve(A, R, piv, rdiag, tmp, b, n, pairs):
+    """b <- A^{-1} b with the factorisation from ``factor``."""
     if pairs == 0:
-        lu_solve(mats[0], piv, rdiag, b, n)
+        lu_solve(A, piv, rdiag, b, n)
         return
-    A, R = mats[0], mats[2]
     for j in range(pairs):
         tmp[pairs + j] = b[pairs + j]
     for i in range(pairs):
@@ -193,7 +195,7 @@ def solve(mats, piv, rdiag, b, n, pairs, tmp):
         b[2 * j + sel] = rdiag[pairs + j] * tmp[pairs + j] - R[pairs + j, 0] * kept
 
 
-@numba.njit(types.float64(types.complex128[::1], types.int64), **_inline)
+@numba.njit(types.float64(_C1, types.int64), **_inline)
 def _norm(v, n):
     """max_i max(|Re v_i|, |Im v_i|): a norm, cheaper than the modulus."""
     m = 0.0
@@ -204,59 +206,52 @@ def _norm(v, n):
     return m
 
 
-_BUFFERS = (types.complex128[::1], types.complex128[::1], types.complex128[:, :, ::1], types.complex128[:, ::1],
-            types.int64[::1])
-
-
-@numba.njit(types.boolean(HOMOTOPY_TYPE, types.complex128[::1], types.float64, types.complex128[::1],
-                          types.float64[::1], *_BUFFERS, types.complex128[::1]), **_inline)
-def _velocity(hom, x, t, data, opts, H, Ht, mats, work, piv, out):
-    """out = dx/dt = -Hx^{-1} Ht at (x, t), leaving the LU of Hx in mats[0]; False if singular."""
+@numba.njit(types.boolean(HOMOTOPY_TYPE, _C1, types.float64, _C1, types.int64, _C1, _C1, *_LINALG, _C1), **_inline)
+def _velocity(hom, x, t, data, pairs, H, Ht, A, R, piv, rdiag, tmp, out):
+    """out = dx/dt = -Hx^{-1} Ht at (x, t), leaving Hx factored in (A, R); False if singular."""
     n = x.shape[0]
-    hom(x, t, data, H, mats[0], Ht)
-    pairs = int(opts[_PAIRS])
-    if not factor(mats, piv, work[6], n, pairs):
+    hom(x, t, data, H, A, Ht)
+    if not factor(A, R, piv, rdiag, n, pairs):
         return False
     for i in range(n):
         out[i] = -Ht[i]
-    solve(mats, piv, work[6], out, n, pairs, work[10])
+    solve(A, R, piv, rdiag, tmp, out, n, pairs)
     return True
 
 
-@numba.njit(types.void(HOMOTOPY_TYPE, types.complex128[::1], types.complex128[::1], types.float64[::1],
-                       types.float64[::1], *_BUFFERS), **_jit)
-def _refine(hom, x, data, opts, info, H, Ht, mats, work, piv):
+@numba.njit(types.void(HOMOTOPY_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1, *_LINALG, _C1),
+            **_jit)
+def _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx):
     """Newton at t = 1, then the residual and 1-norm condition number re-evaluated there."""
     n = x.shape[0]
     pairs = int(opts[_PAIRS])
-    LU, dx, rdiag, tmp = mats[0], work[5], work[6], work[10]
     for _ in range(int(opts[_FINAL_ITERS])):
-        hom(x, 1.0, data, H, LU, Ht)
-        if not factor(mats, piv, rdiag, n, pairs):
+        hom(x, 1.0, data, H, A, Ht)
+        if not factor(A, R, piv, rdiag, n, pairs):
             break
         for i in range(n):
             dx[i] = H[i]
-        solve(mats, piv, rdiag, dx, n, pairs, tmp)
+        solve(A, R, piv, rdiag, tmp, dx, n, pairs)
         for i in range(n):
             x[i] -= dx[i]
         if _norm(dx, n) <= opts[_FINAL_TOL] * (1.0 + _norm(x, n)):
             break
-    hom(x, 1.0, data, H, LU, Ht)
+    hom(x, 1.0, data, H, A, Ht)
     residual = _norm(H, n)
     anorm = 0.0
     for j in range(n):
         col = 0.0
         for i in range(n):
-            col += abs(LU[i, j])
+            col += abs(A[i, j])
         anorm = max(anorm, col)
     cond = np.inf
-    if factor(mats, piv, rdiag, n, pairs):
+    if factor(A, R, piv, rdiag, n, pairs):
         inv_norm = 0.0
         for j in range(n):
             for i in range(n):
                 dx[i] = 0.0
             dx[j] = 1.0
-            solve(mats, piv, rdiag, dx, n, pairs, tmp)
+            solve(A, R, piv, rdiag, tmp, dx, n, pairs)
             col = 0.0
             for i in range(n):
                 col += abs(dx[i])
@@ -275,27 +270,29 @@ def _refine(hom, x, data, opts, info, H, Ht, mats, work, piv):
         info[0] = _SUCCESS
 
 
-@numba.njit(types.boolean(HOMOTOPY_TYPE, types.complex128[::1], types.float64, types.float64, types.complex128[::1],
-                          types.float64[::1], *_BUFFERS), **_jit)
-def _rk4(hom, x, t, h, data, opts, H, Ht, mats, work, piv):
-    """RK4 for dx/dt = -Hx^{-1} Ht from (t, x) with k1 = work[0] given; the result goes to work[4]."""
+@numba.njit(types.boolean(HOMOTOPY_TYPE, _C1, types.float64, types.float64, _C1, types.int64, _C1, _C1, *_LINALG,
+                          _C1, _C1, _C1, _C1, _C1), **_inline)
+def _rk4(hom, x, t, h, data, pairs, H, Ht, A, R, piv, rdiag, tmp, k1, k2, k3, k4, xp):
+    """RK4 for dx/dt = -Hx^{-1} Ht from (t, x), k1 given; the prediction goes to xp."""
     n = x.shape[0]
-    k1, k2, k3, k4, xp = work[0], work[1], work[2], work[3], work[4]
     for i in range(n):
         xp[i] = x[i] + 0.5 * h * k1[i]
-    if not _velocity(hom, xp, t + 0.5 * h, data, opts, H, Ht, mats, work, piv, k2):
+    if not _velocity(hom, xp, t + 0.5 * h, data, pairs, H, Ht, A, R, piv, rdiag, tmp, k2):
         return False
     for i in range(n):
         xp[i] = x[i] + 0.5 * h * k2[i]
-    if not _velocity(hom, xp, t + 0.5 * h, data, opts, H, Ht, mats, work, piv, k3):
+    if not _velocity(hom, xp, t + 0.5 * h, data, pairs, H, Ht, A, R, piv, rdiag, tmp, k3):
         return False
     for i in range(n):
         xp[i] = x[i] + h * k3[i]
-    if not _velocity(hom, xp, t + h, data, opts, H, Ht, mats, work, piv, k4):
+    if not _velocity(hom, xp, t + h, data, pairs, H, Ht, A, R, piv, rdiag, tmp, k4):
         return False
     for i in range(n):
         xp[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return True
+
+
+_BUFFERS = (_C1, _C1, types.complex128[:, :, ::1], _C2, _I1)
 
 
 @numba.njit(types.void(HOMOTOPY_TYPE, types.complex128[::1], types.complex128[::1], types.float64[::1],
@@ -305,17 +302,14 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
 
     Buffers: ``mats[0]`` holds the Jacobian (or its dense LU), ``mats[1]`` is scratch,
     ``mats[2]`` the Schur complement's LU; ``work`` rows are k1..k4, the trial point, the
-    Newton update, the reciprocal pivots, a scratch vector, the previous point and velocity
-    (for the Hermite predictor), and the solver's scratch.
+    Newton update, the reciprocal pivots, a scratch vector, and the solver's scratch.
     """
     n = x.shape[0]
-    k1, k2, k3, k4, xp, dx, rdiag, scratch = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
-    x_prev, v_prev = work[8], work[9]
-    hermite = opts[_PREDICTOR] == 1.0
-    t_prev = -1.0
-    LU = mats[0]
+    # every view once per path: views made inside the step loop cost reference-count updates
+    k1, k2, k3, k4, xp, dx, rdiag, scratch, tmp = work[0], work[1], work[2], work[3], work[4], work[5], work[6], \
+        work[7], work[8]
+    A, scratch_matrix, R = mats[0], mats[1], mats[2]
     pairs = int(opts[_PAIRS])
-    tmp = work[10]
     h = opts[_INIT_STEP]
     min_step, max_step = opts[_MIN_STEP], opts[_MAX_STEP]
     max_steps = int(opts[_MAX_STEPS])
@@ -326,7 +320,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
     steps = 0
     code = -1
     rejected = False
-    if not _velocity(hom, x, t, data, opts, H, Ht, mats, work, piv, k1):
+    if not _velocity(hom, x, t, data, pairs, H, Ht, A, R, piv, rdiag, tmp, k1):
         code = _SINGULAR
     while code < 0 and t < 1.0:
         if steps >= max_steps:
@@ -338,19 +332,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
         if t + h > 1.0:
             h = 1.0 - t
         steps += 1
-        if hermite and t_prev >= 0.0:
-            # cubic Hermite through (t_prev, x_prev, v_prev), (t, x, k1), evaluated at t + h
-            span = t - t_prev
-            u = 1.0 + h / span
-            u2, u3 = u * u, u * u * u
-            b00, b10 = 2.0 * u3 - 3.0 * u2 + 1.0, (u3 - 2.0 * u2 + u) * span
-            b01, b11 = -2.0 * u3 + 3.0 * u2, (u3 - u2) * span
-            for i in range(n):
-                xp[i] = b00 * x_prev[i] + b10 * v_prev[i] + b01 * x[i] + b11 * k1[i]
-            ok = True
-        else:
-            ok = _rk4(hom, x, t, h, data, opts, H, Ht, mats, work, piv)
-        if not ok:
+        if not _rk4(hom, x, t, h, data, pairs, H, Ht, A, R, piv, rdiag, tmp, k1, k2, k3, k4, xp):
             h *= 0.5
             rejected = True
             continue
@@ -361,14 +343,14 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
         converged = False
         for it in range(corr_iters):
             if it == 0:
-                hom(xp, t1, data, H, LU, Ht)
-                if not factor(mats, piv, rdiag, n, pairs):
+                hom(xp, t1, data, H, A, Ht)
+                if not factor(A, R, piv, rdiag, n, pairs):
                     break
             else:
-                hom(xp, t1, data, H, mats[1], scratch)
+                hom(xp, t1, data, H, scratch_matrix, scratch)
             for i in range(n):
                 dx[i] = H[i]
-            solve(mats, piv, rdiag, dx, n, pairs, tmp)
+            solve(A, R, piv, rdiag, tmp, dx, n, pairs)
             for i in range(n):
                 xp[i] -= dx[i]
             size = _norm(dx, n) / (1.0 + _norm(xp, n))
@@ -387,14 +369,11 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
             rejected = True
             continue
         # accept; the next k1 reuses the corrector's factorisation (taken within the tolerance)
-        t_prev = t
         t = t1
         for i in range(n):
-            x_prev[i] = x[i]
-            v_prev[i] = k1[i]
             x[i] = xp[i]
             k1[i] = -Ht[i]
-        solve(mats, piv, rdiag, k1, n, pairs, tmp)
+        solve(A, R, piv, rdiag, tmp, k1, n, pairs)
         xnorm = _norm(x, n)
         if xnorm > opts[_MAX_NORM] or xnorm != xnorm:
             code = _DIVERGED
@@ -406,7 +385,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
         growth = 1.0 if rejected else opts[_MAX_GROWTH]
         rejected = False
         if first > 0.0:
-            h *= min(growth, max(0.5, 0.9 * (pred_tol / first) ** (0.25 if hermite else 0.2)))
+            h *= min(growth, max(0.5, 0.9 * (pred_tol / first) ** 0.2))
         else:
             h *= growth
         if h > max_step:
@@ -418,7 +397,14 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
         info[3] = np.inf
         info[4] = np.inf
         return
-    _refine(hom, x, data, opts, info, H, Ht, mats, work, piv)
+    _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx)
+
+
+@numba.njit(**_inline)
+def _buffers(n):
+    """One worker's scratch: H, Ht, the three Jacobian matrices, the work vectors, the pivots."""
+    return (np.empty(n, np.complex128), np.empty(n, np.complex128), np.empty((3, n, n), np.complex128),
+            np.empty((9, n), np.complex128), np.empty(n, np.int64))
 
 
 @numba.njit(
@@ -437,11 +423,7 @@ def track_batch(hom, starts, data, opts, out_x, out_info, n_chunks):
     total = n_starts * data.shape[0]
     n_chunks = min(total, n_chunks)
     for chunk in prange(n_chunks):
-        H = np.empty(n, np.complex128)
-        Ht = np.empty(n, np.complex128)
-        mats = np.empty((3, n, n), np.complex128)
-        work = np.empty((11, n), np.complex128)
-        piv = np.empty(n, np.int64)
+        H, Ht, mats, work, piv = _buffers(n)
         for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
             x = out_x[k]
             s = starts[k % n_starts]
@@ -460,13 +442,10 @@ def refine_batch(hom, x, data, data_row, opts, out_info, n_chunks):
     total, n = x.shape
     n_chunks = min(total, n_chunks)
     for chunk in prange(n_chunks):
-        H = np.empty(n, np.complex128)
-        Ht = np.empty(n, np.complex128)
-        mats = np.empty((3, n, n), np.complex128)
-        work = np.empty((11, n), np.complex128)
-        piv = np.empty(n, np.int64)
+        H, Ht, mats, work, piv = _buffers(n)
+        A, R, rdiag, tmp, dx = mats[0], mats[2], work[6], work[8], work[5]
         for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
-            _refine(hom, x[k], data[data_row[k]], opts, out_info[k], H, Ht, mats, work, piv)
+            _refine(hom, x[k], data[data_row[k]], opts, out_info[k], H, Ht, A, R, piv, rdiag, tmp, dx)
 
 
 def chunk_count() -> int:

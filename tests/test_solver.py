@@ -136,8 +136,6 @@ def test_presets_agree():
     for name in ("fast", "conservative"):
         solver = Solver(ik_system(PUMA), options=TrackerOptions.preset(name))
         np.testing.assert_array_equal(ik_counts(solver.solve(points), PUMA).m, reference)
-    hermite = Solver(ik_system(PUMA), options=TrackerOptions(predictor=1))
-    np.testing.assert_array_equal(ik_counts(hermite.solve(points), PUMA).m, reference)
 
 
 def test_second_run_compiles_nothing(tmp_path):
