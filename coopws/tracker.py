@@ -93,6 +93,13 @@ _jit = dict(cache=True, nogil=True, error_model="numpy", fastmath=False)
 _inline = dict(_jit, inline="always")
 
 
+@numba.njit(types.complex128(types.complex128), **_inline)
+def _reciprocal(z):
+    """1/z with one real division (numba's complex division is Smith's algorithm: slow here)."""
+    r = 1.0 / (z.real * z.real + z.imag * z.imag)
+    return complex(z.real * r, -z.imag * r)
+
+
 @numba.njit(types.boolean(types.complex128[:, ::1], types.int64[::1], types.complex128[::1], types.int64), **_inline)
 def lu_factor(A, piv, rdiag, n):
     """In-place LU with partial pivoting, reciprocal pivots in ``rdiag``; False on a zero pivot."""
@@ -109,7 +116,7 @@ def lu_factor(A, piv, rdiag, n):
             for j in range(n):
                 A[k, j], A[p, j] = A[p, j], A[k, j]
         d = A[k, k]
-        inv = d.conjugate() / (d.real * d.real + d.imag * d.imag)
+        inv = _reciprocal(d)
         rdiag[k] = inv
         for i in range(k + 1, n):
             m = A[i, k] * inv
@@ -161,9 +168,9 @@ def factor(A, R, piv, rdiag, n, pairs):
             sel, pivot, other = 0, c, s
         else:
             sel, pivot, other = 1, s, c
-        if pivot == 0:
+        if pivot.real == 0.0 and pivot.imag == 0.0:
             return False
-        inv = pivot.conjugate() / (pivot.real * pivot.real + pivot.imag * pivot.imag)
+        inv = _reciprocal(pivot)
         piv[row] = sel
         rdiag[row] = inv
         ratio = other * inv
