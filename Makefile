@@ -3,10 +3,11 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
-SCALE ?= default
+SCALE ?= paper
 DATASETS ?= datasets
-# make site: SCALE=default (or small) uses precompute/small/*.toml; SCALE=paper the paper-scale precompute/*.toml
-SITE_CONFIGS := $(if $(filter paper,$(SCALE)),$(wildcard precompute/*.toml),$(wildcard precompute/small/*.toml))
+# make site: SCALE=paper (the default: both studies at the paper's scale, about 5 minutes on 2 cores)
+# uses precompute/*.toml; SCALE=small uses precompute/small/*.toml for a quick look
+SITE_CONFIGS := $(if $(filter small,$(SCALE)),$(wildcard precompute/small/*.toml),$(wildcard precompute/*.toml))
 
 .PHONY: help install test test-fast bench site view chromium clean
 
@@ -27,15 +28,15 @@ test: $(STAMP) chromium  ## the whole suite (what CI runs)
 test-fast: $(STAMP)  ## the quick loop: everything not marked slow or browser
 	$(BIN)/python -m pytest -q -ra -m "not slow and not browser"
 
-bench: $(STAMP)  ## benchmark figures (µs per path, samples/s, study times, peak memory)
-	$(BIN)/python -m benchmarks.run
+bench: $(STAMP)  ## benchmark figures (µs per path, samples/s, study times, peak memory); FULL=1 adds the PUMA study
+	FULL=$(FULL) $(BIN)/python -m benchmarks.run
 
 ROBOT ?= puma3
 view: $(STAMP)  ## live 3D view at a point: make view POINT="X Y Z" [ROBOT=puma3] [ARGS="--delta 0.9 --a 0.5 --segment 3"]
 	@test -n "$(POINT)" || { echo 'make view: give the point, e.g. make view POINT="0.3 0.2 0.1"' >&2; exit 2; }
 	$(BIN)/coopws view $(ROBOT) $(POINT) $(ARGS)
 
-site: $(STAMP)  ## the offline report in public/ (SCALE=paper for the paper's scale); open public/index.html
+site: $(STAMP)  ## the offline report in public/ (paper scale; SCALE=small for a quick look); open public/index.html
 	@set -e; dirs=""; for cfg in $(SITE_CONFIGS); do \
 	  d=$$($(BIN)/coopws precompute $$cfg --out $(DATASETS) --quiet | tail -n 1); dirs="$$dirs $$d"; done; \
 	$(BIN)/coopws site --datasets $$dirs --out public
