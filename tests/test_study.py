@@ -196,3 +196,34 @@ def test_puma_W1_matches_the_jacobian_integral():
     points = np.random.default_rng(7).uniform(-0.9, 0.9, (200_000, 3))
     value, se = estimate(api.solve_points("puma3", points).counts.m, 1.8**3)
     assert abs(value - exact) < 3 * se, (value, se, exact)
+
+
+PAPER_TABLE2_WF = {(0.276, 0.076): 4.424, (0.276, 0.406): 7.946, (0.276, 0.736): 9.927,
+                   (1.606, 0.076): 6.241, (1.606, 0.406): 5.622, (1.606, 0.736): 4.718}
+
+
+@pytest.mark.slow
+def test_table2_rows_at_delta_0276_and_1606(tmp_path):
+    """|Wf| (held count, ψ = 180°) against the paper's 10^4-sample values (their SE ≈ 0.06-0.12)."""
+    config = {**SMALL, "name": "table2", "samples": 100_000, "seed": 5, "chunk_size": 50_000,
+              "delta": [0.276, 1.606], "a": [0.076, 0.406, 0.736], "segments": ["2"], "lam": ["1/3"],
+              "maps": {"resolution": 2}}
+    _, tables = load_dataset(precompute(parse_study(config), tmp_path, quiet=True))
+    wf = tables["wf"]
+    for (delta, a), paper in PAPER_TABLE2_WF.items():
+        row = wf[np.isclose(wf["delta"], delta) & np.isclose(wf["a"], a)].iloc[0]
+        paper_se = row["wf_se"] * np.sqrt(100_000 / 10_000)
+        assert abs(row["wf"] - paper) < 3 * np.hypot(paper_se, row["wf_se"]), (delta, a, row["wf"], paper)
+        assert abs(row["wf"] / paper - 1) < 0.03
+
+
+@pytest.mark.slow
+def test_puma_optimum_for_lambda_one_third(tmp_path):
+    """Held count: δ* near the paper's 0.9 m with a small a; pair count: a* = 1 at a small δ."""
+    config = {"name": "puma-optimum", "robot1": "puma3", "box": [[-0.9, 0.9]] * 3, "samples": 4000, "seed": 2,
+              "chunk_size": 4000, "delta": {"start": 0.0, "stop": 1.8, "num": 16}, "a": [0.01, 0.5, 1.0],
+              "segments": ["2"], "lam": ["1/3"], "maps": {"resolution": 2, "slices": []}}
+    _, tables = load_dataset(precompute(parse_study(config), tmp_path, quiet=True))
+    opt = tables["optimum"].set_index("count")
+    assert 0.6 <= opt.loc["held", "delta"] <= 1.1 and opt.loc["held", "a"] < 0.5
+    assert opt.loc["pairs", "a"] == 1.0 and opt.loc["pairs", "delta"] <= 0.36
