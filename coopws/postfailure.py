@@ -58,14 +58,17 @@ class PostFailureCounts:
 
 
 def decomposed(robot1: Robot, ik1: IKCounts, segment: Segment, delta: float, a: float, yaw2_deg: float,
-               solver2: Solver, robot2: Robot, solve_mask: np.ndarray | None = None) -> PostFailureCounts:
+               solver2: Solver, robot2: Robot, solve_mask: np.ndarray | None = None,
+               chain1: tuple[np.ndarray, np.ndarray] | None = None) -> PostFailureCounts:
     """m_f and n_pairs from robot-1 solutions ``ik1`` (reused across every δ, a, segment).
 
     Robot 2 is solved at the grasp points of ``solve_mask`` (default: the in-limit robot-1
-    solutions, all that the counts need).
+    solutions, all that the counts need). ``chain1``: robot 1's chain points and end effector
+    at ``ik1.q``, when the caller already has them (a study reuses them for every cell).
     """
     T, S1 = ik1.weight.shape
-    grasp = grasp_points(robot1, segment, ik1.q, a)
+    chain, ee = chain1 if chain1 is not None else robot1.chain_points(ik1.q)
+    grasp = robot1.grasp_point(segment, np.float64(a), chain, ee)
     m2 = np.zeros((T, S1), dtype=np.int64)
     failed = ik1.failed.copy()
     solved = (ik1.weight > 0) if solve_mask is None else solve_mask

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -133,7 +134,8 @@ class Robot:
     def fk(self, q) -> np.ndarray:
         return self.chain_points(q)[1]
 
-    def segments(self) -> list[Segment]:
+    @cache  # noqa: B019 (robots are immutable and few)
+    def segments(self) -> tuple[Segment, ...]:
         """Non-zero grasp segments: k = A_k -> A_{k+1} on body k, and the tool segment on body n."""
         chain, ee = self.chain_points(np.zeros(self.n))
         out = []
@@ -144,7 +146,7 @@ class Robot:
         tool_length = float(np.linalg.norm(ee - chain[self.n]))
         if tool_length > 1e-12:
             out.append(Segment("tool", self.n, self.n, -1, tool_length))
-        return out
+        return tuple(out)
 
     def segment(self, label) -> Segment:
         label = str(label)
@@ -170,6 +172,7 @@ class Robot:
         end = ee if segment.end < 0 else chain[..., segment.end, :]
         return start + np.asarray(a)[..., None] * (end - start)
 
+    @cache  # noqa: B019
     def holds_nothing(self, segment: Segment, a: float) -> bool:
         """True when P(a) lies on the failed joint's axis: a grasp there cannot stop it swinging."""
         q = np.zeros(self.n)
@@ -180,6 +183,7 @@ class Robot:
         rel[: self.dim] = point - axis_point[: self.dim]
         return float(np.linalg.norm(np.cross(rel, axis_dir))) <= 1e-12 * max(1.0, segment.length)
 
+    @cache  # noqa: B019
     def reach(self) -> float:
         """A rigorous upper bound on |end effector| (triangle inequality over the chain)."""
         chain, ee = self.chain_points(np.zeros(self.n))

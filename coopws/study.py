@@ -305,12 +305,13 @@ def compute_samples_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarr
     m_f = np.zeros((T, Y, D, A, G), dtype=np.int16)
     n_pairs = np.zeros((T, Y, D, A, G), dtype=np.int16)
     failed_f = np.zeros((Y, D, A, G), dtype=np.int64)
+    chain1 = r1.chain_points(c1.q)
     for g, label in enumerate(study.segments):
         segment = r1.segment(label)
         for y, yaw in enumerate(study.yaw2_deg):
             for d, delta in enumerate(study.delta):
                 for k, a in enumerate(study.a):
-                    pf = decomposed(r1, c1, segment, delta, a, yaw, solver2, r2)
+                    pf = decomposed(r1, c1, segment, delta, a, yaw, solver2, r2, chain1=chain1)
                     m_f[:, y, d, k, g] = pf.m_f
                     n_pairs[:, y, d, k, g] = pf.n_pairs
                     failed_f[y, d, k, g] = (pf.failed - c1.failed).sum()
@@ -331,8 +332,10 @@ def compute_map_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarray]:
     solver2 = api.solver_for(ik_system(r2), study.seed)
     m_f = np.zeros((points.shape[0], len(study.map_cells)), dtype=np.int16)
     n_pairs = np.zeros_like(m_f)
+    chain1 = r1.chain_points(ik1.counts.q)
     for j, cell in enumerate(study.map_cells):
-        pf = decomposed(r1, ik1.counts, r1.segment(cell.segment), cell.delta, cell.a, cell.yaw2_deg, solver2, r2)
+        pf = decomposed(r1, ik1.counts, r1.segment(cell.segment), cell.delta, cell.a, cell.yaw2_deg, solver2, r2,
+                        chain1=chain1)
         m_f[:, j], n_pairs[:, j] = pf.m_f, pf.n_pairs
     return {"m1": ik1.counts.m.astype(np.int16), "out1": ik1.counts.out_of_limits.astype(np.int16),
             "failed1": ik1.counts.failed.astype(np.int16), "m_f": m_f, "n_pairs": n_pairs}
