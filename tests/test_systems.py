@@ -8,7 +8,8 @@ from coopws.codegen import kernels_for
 from coopws.robots import load_robot
 from coopws.systems import coupled_system, ik_system
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paramotopy_roboinput.para"
+# the paper's own Paramotopy input (Paramotopy manual, manual/inputs/roboinput.para), vendored
+REFERENCE = Path(__file__).resolve().parent / "data" / "paramotopy_roboinput.para"
 
 
 def _reference_equations():
@@ -24,7 +25,6 @@ def _max_coefficient_gap(p, q, gens):
     return max((abs(float(c)) for c in diff.coeffs()), default=0.0)
 
 
-@pytest.mark.skipif(not REFERENCE.exists(), reason="the paper's Paramotopy input is not beside the repository")
 def test_coupled_puma_segment3_is_the_papers_paramotopy_system():
     puma = load_robot("puma3")
     ours = coupled_system(puma, "3", puma, 0.0)
