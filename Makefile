@@ -17,7 +17,7 @@ help:  ## this list
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
 install: $(STAMP)  ## create .venv and install coopws with its test tools
@@ -38,7 +38,8 @@ view: $(STAMP)  ## live 3D view at a point: make view POINT="X Y Z" [ROBOT=puma3
 
 site: $(STAMP)  ## the offline report in public/ (paper scale; SCALE=small for a quick look); open public/index.html
 	@set -e; dirs=""; for cfg in $(SITE_CONFIGS); do \
-	  d=$$($(BIN)/coopws precompute $$cfg --out $(DATASETS) --quiet | tail -n 1); dirs="$$dirs $$d"; done; \
+	  out=$$($(BIN)/coopws precompute $$cfg --out $(DATASETS) --quiet); d=$$(echo "$$out" | tail -n 1); \
+	  dirs="$$dirs $$d"; done; \
 	$(BIN)/coopws site --datasets $$dirs --out public
 
 chromium:  ## install Debian's chromium for the browser tests when it is missing

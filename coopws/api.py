@@ -71,6 +71,8 @@ def solve_post_failure(robot1, points, delta: float, a: float, segment, robot2=N
     robot1 = load_robot(robot1)
     robot2 = load_robot(robot2) if robot2 is not None else robot1
     pts = check_points(robot1, points)
+    if robot2.dim != robot1.dim:
+        raise InputError("robot2", robot2.name, f"works in {robot2.dim}D, robot 1 ({robot1.name}) in {robot1.dim}D")
     seg = robot1.segment(segment)
     if method == "coupled":
         system = coupled_system(robot1, seg.label, robot2, float(yaw2_deg))

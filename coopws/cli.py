@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -14,6 +15,11 @@ from .errors import InputError
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # "-0.2", "-2e-1" and "-1,1,-1,1" are values, not options (no option starts with a digit)
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
+
     def error(self, message):  # one line, no usage dump
         self.exit(2, f"coopws: error: {message}\n")
 
@@ -51,10 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_failure_args(solve)
     solve.add_argument("--method", choices=("decomposed", "coupled"), default="decomposed",
                        help="post-failure method (default: decomposed)")
-    solve.add_argument("--seed", type=int, default=0, help="seed of the random start parameters p*")
+    solve.add_argument("--seed", type=_seed, default=0, help="seed of the random start parameters p*")
     solve.add_argument("--json", action="store_true", help="print one JSON object per point")
     from .study_cli import add_study_verbs
-    add_study_verbs(verbs, _add_failure_args, _float)
+    add_study_verbs(verbs, _add_failure_args, _float, _seed)
 
     view = verbs.add_parser("view", help="live 3D view of the configurations at a point (viser)",
                             description="Serve a live 3D view (viser, on 127.0.0.1) of every configuration at a "
@@ -82,6 +88,16 @@ def _add_failure_args(p):
     p.add_argument("--segment", help="grasped segment: a joint number or 'tool'")
     p.add_argument("--robot2", help="robot 2 (default: robot 1)")
     p.add_argument("--yaw2", type=_float("--yaw2"), default=180.0, help="robot 2's yaw ψ in degrees (default 180)")
+
+
+def _seed(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed must be an integer (got {text!r})") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed must be a non-negative integer (got {text!r})")
+    return value
 
 
 def failure_case(args):
@@ -160,19 +176,19 @@ def cmd_solve(args) -> None:
     robot2 = api.load_robot(args.robot2) if args.robot2 else robot
     if args.method == "coupled":
         res = api.solve_post_failure(robot, points, delta, a, segment, robot2, args.yaw2, "coupled", args.seed)
+        ik1 = api.solve_points(robot, points, args.seed).counts  # lists robot 1's solutions outside any pair too
         for t, point in enumerate(points):
-            robot1_list, seen, pairs = [], [], []
+            pairs, held = [], []
             for s in np.flatnonzero(res.real[t]):
                 q1, q2 = res.q1[t, s], res.q2[t, s]
                 inside = bool(res.weight1[t, s] > 0 and res.weight2[t, s] > 0)
                 pairs.append({"joints_deg": _degrees(q1), "joints2_deg": _degrees(q2),
                               "grasp_point": _grasp(robot, segment, q1, a), "within_limits": inside})
-                if not any(np.allclose(q1, other, atol=1e-7) for other in seen):
-                    seen.append(q1)
-                    holders = [np.allclose(q1, res.q1[t, k], atol=1e-7) and res.weight1[t, k] > 0 and res.weight2[t, k] > 0
-                               for k in np.flatnonzero(res.real[t])]
-                    robot1_list.append({"joints_deg": _degrees(q1), "within_limits": bool(res.weight1[t, s] > 0),
-                                        "held": bool(any(holders))})
+                if inside and res.n_pairs[t] > 0:
+                    held.append(q1)
+            robot1_list = [{"joints_deg": _degrees(ik1.q[t, s]), "within_limits": bool(ik1.weight[t, s] > 0),
+                            "held": any(np.allclose(ik1.q[t, s], q1, atol=1e-7) for q1 in held)}
+                           for s in np.flatnonzero(ik1.real[t])]
             _emit({"method": "coupled", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
                    "n_pairs": int(res.n_pairs[t]), "paths": int(res.real.shape[1]), "failed_paths": int(res.failed[t]),
                    "robot1": robot1_list, "configurations": pairs}, args.json)

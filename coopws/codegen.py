@@ -92,7 +92,7 @@ def _param_homotopy_source(system: PolynomialSystem) -> list[str]:
 
 
 def _total_degree_source(system: PolynomialSystem) -> list[str]:
-    n, npar = system.n, len(system.params)
+    n = system.n
     x0 = sp.Symbol("hom_x0")
     gamma, t = sp.symbols("gamma t")
     r = sp.symbols(" ".join(f"r_{j}" for j in range(n + 1)), seq=True)

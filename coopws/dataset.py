@@ -74,10 +74,10 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
     out = Path(out)
     check_writable(out)
     directory = out / study.dataset_name
-    (directory / "chunks").mkdir(parents=True, exist_ok=True)
     if (directory / "metadata.json").exists():
         return directory
     began = time.perf_counter()
+    dask = _connect(scheduler, workers) if scheduler is not None else None  # fails before anything is shown
     todo = [(kind, k, pts) for kind, k, pts in units(study) if not _chunk_path(directory, kind, k).exists()]
     total = sum(p.shape[0] for _, _, p in todo)
     bar = tqdm(total=total, unit="pt", disable=quiet, desc=study.name, dynamic_ncols=True)
@@ -85,6 +85,7 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
     start_clock = time.perf_counter()
 
     def store(kind, k, result):
+        (directory / "chunks").mkdir(parents=True, exist_ok=True)
         _atomic_write(_chunk_path(directory, kind, k), lambda tmp: np.savez(tmp.open("wb"), **result))
         stats["paths"] += int(result.get("paths", 0))
         stats["failed"] += int(result["failed1"].sum()) + int(result.get("failed2", np.zeros(1)).sum()) + \
@@ -101,7 +102,7 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
         for kind, k, pts in todo:
             store(kind, k, run_unit(study, kind, pts))
     else:
-        _run_dask(study, todo, scheduler, workers, store)
+        _run_dask(*dask, study, todo, store)
     bar.close()
     _reduce(study, directory, time.perf_counter() - began)
     return directory
@@ -116,19 +117,23 @@ def _warm_up(study: Study) -> None:
     api.solver_for(ik_system(study.r2), study.seed)
 
 
-def _run_dask(study, todo, scheduler, workers, store) -> None:
-    from dask.distributed import Client, LocalCluster, as_completed
+def _connect(scheduler: str, workers: int | None):
+    """(client, cluster): ``local`` starts a LocalCluster, anything else is a scheduler address."""
+    from dask.distributed import Client, LocalCluster
 
     if scheduler == "local":
         cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True,
                                dashboard_address=None)
-        client = Client(cluster)
-    else:
-        cluster = None
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError("--scheduler", scheduler, f"cannot reach the Dask scheduler ({exc.__class__.__name__})") from None
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout="10s"), None
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError("--scheduler", scheduler, f"cannot reach the Dask scheduler ({exc.__class__.__name__})") from None
+
+
+def _run_dask(client, cluster, study, todo, store) -> None:
+    from dask.distributed import as_completed
+
     try:
         futures = {client.submit(run_unit, study, kind, pts, pure=False): (kind, k) for kind, k, pts in todo}
         for future in as_completed(futures):

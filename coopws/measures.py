@@ -46,14 +46,14 @@ def optimum_and_ties(omega_samples: np.ndarray, volume: float, replicate: np.nda
     """Best cell of Ω (over all axes after the first) and the cells tied with it.
 
     Returns (value, se, flat index of the best cell, tied mask, paired-difference se).
-    Tied: the paired (same-sample) difference to the best cell is under 2 SE.
+    Tied: the paired (same-sample) difference to the best cell is within 2 SE.
     """
     N = omega_samples.shape[0]
     flat = omega_samples.reshape(N, -1)
     value, se = estimate(flat, volume, replicate)
     best = int(np.argmax(value))
     diff_value, diff_se = estimate(flat[:, best : best + 1] - flat, volume, replicate)
-    tied = diff_value < 2.0 * diff_se
+    tied = diff_value <= 2.0 * diff_se  # "<=": identical cells (difference and its SE 0) are tied
     tied[best] = True
     shape = omega_samples.shape[1:]
     return value.reshape(shape), se.reshape(shape), best, tied.reshape(shape), diff_se.reshape(shape)

@@ -124,10 +124,9 @@ def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bo
     q2_raw = joint_angles(result.x, robot2, first=robot1.n)
     w1 = np.where(real, configuration_weight(q1_raw, robot1), 0)
     w2 = np.where(real, configuration_weight(q2_raw, robot2), 0)
-    if holds_nothing:
-        w1 = np.zeros_like(w1)
-    pair = (w1 * w2) > 0
-    n_pairs = (w1 * w2).sum(axis=1)
+    # a grasp on the failed joint's axis holds nothing: no pair counts, whatever the limits say
+    pair = ((w1 * w2) > 0) & (not holds_nothing)
+    n_pairs = np.where(pair, w1 * w2, 0).sum(axis=1)
     # m_f: distinct robot-1 configurations among the in-limit pairs
     x1 = result.x[..., : 2 * robot1.n]
     counted = np.zeros_like(pair)

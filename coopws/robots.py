@@ -281,7 +281,11 @@ def load_robot(spec) -> Robot:
     path = Path(spec)
     if not path.is_file():
         raise InputError("robot", spec, f"not a built-in robot ({', '.join(builtin_names())}) and no such file")
-    return parse_robot(path.read_text(), str(path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (UnicodeDecodeError, OSError) as exc:
+        raise InputError("robot", spec, f"unreadable robot file ({exc.__class__.__name__})") from None
+    return parse_robot(text, str(path))
 
 
 def parse_robot(text: str, filename: str) -> Robot:

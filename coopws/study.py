@@ -158,6 +158,8 @@ def parse_study(data: dict, filename: str = "study") -> Study:
         r2 = load_robot(data.get("robot2", data["robot1"]))
     except InputError as exc:
         raise InputError(where("robot1/robot2"), exc.value, exc.problem) from None
+    if r2.dim != r1.dim:
+        raise InputError(where("robot2"), r2.name, f"works in {r2.dim}D, robot 1 in {r1.dim}D")
     yaw = data.get("yaw2_deg", 180.0)
     yaws = tuple(_num(v, where("yaw2_deg")) for v in (yaw if isinstance(yaw, list) else [yaw]))
     if not yaws:

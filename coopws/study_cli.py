@@ -9,7 +9,7 @@ import numpy as np
 from .errors import InputError
 
 
-def add_study_verbs(verbs, add_failure_args, number) -> None:
+def add_study_verbs(verbs, add_failure_args, number, seed) -> None:
     pre = verbs.add_parser("precompute", help="run a study into a dataset directory",
                            description="Run a study config (TOML) into OUT/<name>-<digest>/: metadata.json and "
                                        "parquet tables. Chunks are written atomically; a rerun resumes.")
@@ -23,7 +23,7 @@ def add_study_verbs(verbs, add_failure_args, number) -> None:
                            description="|W1|, and with --delta |W∩|; with --a and --segment |Wf| and Ω_λ.")
     mea.add_argument("robot")
     mea.add_argument("--samples", type=int, required=True)
-    mea.add_argument("--seed", type=int, required=True)
+    mea.add_argument("--seed", type=seed, required=True)
     mea.add_argument("--sampler", choices=("mc", "sobol"), default="mc")
     mea.add_argument("--replicates", type=int)
     mea.add_argument("--box", help="x0,x1,y0,y1[,z0,z1] (default: the robot's box)")
@@ -75,7 +75,8 @@ def cmd_measure(args) -> None:
     robot = load_robot(args.robot)
     if args.samples < 2:
         raise InputError("--samples", args.samples, "must be at least 2")
-    case = failure_case(args)
+    # --delta alone gives |W∩|(δ); --a and --segment add |Wf| and Ω
+    case = failure_case(args) if (args.a is not None or args.segment is not None) else None
     config = {"name": "measure", "robot1": args.robot, "box": _box(args.box, robot), "samples": args.samples,
               "seed": args.seed, "sampler": args.sampler, "yaw2_deg": args.yaw2, "lam": [args.lam],
               "delta": [args.delta if args.delta is not None else 0.0], "a": [case[1] if case else 0.5],
@@ -100,6 +101,8 @@ def cmd_measure(args) -> None:
         held = omega[omega["count"] == "held"].iloc[0]
         record.update(wf=pair(wf, "wf"), wf_pairs=pair(wf, "wf_pairs"),
                       omega={"value": float(held["omega"]), "se": float(held["omega_se"]), "lam": args.lam})
+    if study.notes:
+        record["notes"] = list(study.notes)
     record.update(samples=meta["samples"], box=study.box, failed_paths=sum(meta["failed_paths"].values()) -
                   meta["failed_paths"]["targets_retried"])
     print(json.dumps(record) if args.json else "\n".join(f"{k}: {v}" for k, v in record.items()))

@@ -1,7 +1,6 @@
 """The static report: built from two tiny studies, checked as files and in headless Chromium."""
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -13,6 +12,8 @@ from urllib.parse import unquote, urlparse
 import pytest
 
 from coopws.dataset import precompute
+
+from .conftest import chromium_or_skip
 from coopws.site import build_site
 from coopws.study import load_study
 
@@ -58,7 +59,6 @@ segment = "3"
 """
 
 URL_RE = re.compile(r"(?:https?:)?//[a-z0-9.-]+\.[a-z]{2,}", re.I)
-CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=angle", "--use-angle=swiftshader",
         "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",
         "--disable-sync", "--no-first-run"]
@@ -173,13 +173,11 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path):
 # ---- in a real browser -----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def browser():
-    if not os.path.exists(CHROMIUM) and shutil.which("chromium") is None:
-        pytest.skip("chromium is not installed (make chromium)")
+    executable = chromium_or_skip()
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM if os.path.exists(CHROMIUM) else shutil.which("chromium"),
-                              args=ARGS)
+        b = p.chromium.launch(executable_path=executable, args=ARGS)
         yield b
         b.close()
 

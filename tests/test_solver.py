@@ -127,7 +127,8 @@ def test_failed_paths_are_counted_not_dropped():
     assert sol.counts.failed[1] == 0 and sol.counts.m[1] == 2
     assert sol.result.retried[0]
     codes = sol.result.codes[0]
-    assert all(ReturnCode(c) in ReturnCode for c in codes)
+    assert np.count_nonzero(codes != ReturnCode.SUCCESS) == sol.counts.failed[0]
+    assert sol.result.x.shape[1] == codes.size  # every path is reported, failed or not
 
 
 def test_presets_agree():

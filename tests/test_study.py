@@ -103,7 +103,11 @@ def test_precompute_cli_bad_input(tmp_path):
     blocker.write_text("")
     proc = subprocess.run([COOPWS, "precompute", str(good), "--out", str(blocker / "sub")], capture_output=True, text=True)
     assert proc.returncode == 2 and "--out" in proc.stderr and proc.stderr.count("\n") == 1
-    assert not (blocker.parent / "sub").exists()
+    out = tmp_path / "out"
+    proc = subprocess.run([COOPWS, "precompute", str(good), "--out", str(out), "--scheduler", "tcp://127.0.0.1:9"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "--scheduler" in proc.stderr and proc.stderr.count("\n") == 1
+    assert list(out.iterdir()) == []  # nothing half-written
 
 
 def test_measures_and_ties_are_consistent():

@@ -19,8 +19,9 @@ from coopws.errors import InputError
 from coopws.postfailure import from_robot2_frame
 from coopws.robots import load_robot
 
+from .conftest import chromium_or_skip
+
 COOPWS = str(Path(sys.executable).with_name("coopws"))
-CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=angle", "--use-angle=swiftshader",
                  "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
@@ -290,15 +291,16 @@ def test_cli_serves_until_ctrl_c():
 
 
 @pytest.mark.browser
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium at /usr/bin/chromium")
 def test_headless_chromium_connects_without_console_errors():
     from playwright.sync_api import sync_playwright
+
+    executable = chromium_or_skip()
 
     app = viewer.ViewerApp("puma3", PUMA_Q, PUMA_CASE, port=0)
     problems = []
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+            browser = pw.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
             try:
                 page = browser.new_page()
                 page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
