@@ -226,15 +226,21 @@ def _velocity(hom, x, t, data, pairs, H, Ht, A, R, piv, rdiag, tmp, out):
     return True
 
 
-@numba.njit(types.void(HOMOTOPY_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1, *_LINALG, _C1),
-            **_jit)
-def _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx):
-    """Newton at t = 1, then the residual and 1-norm condition number re-evaluated there."""
+@numba.njit(types.void(HOMOTOPY_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1, *_LINALG, _C1,
+                       _C2), **_jit)
+def _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx, S):
+    """Newton at t = 1, then the residual and 1-norm condition number re-evaluated there.
+
+    The condition number takes the last Newton factorisation (within final_tol of x); the
+    residual and the Jacobian's norm are evaluated afresh at x (in the scratch matrix S).
+    """
     n = x.shape[0]
     pairs = int(opts[_PAIRS])
+    factored = False
     for _ in range(int(opts[_FINAL_ITERS])):
         hom(x, 1.0, data, H, A, Ht)
-        if not factor(A, R, piv, rdiag, n, pairs):
+        factored = factor(A, R, piv, rdiag, n, pairs)
+        if not factored:
             break
         for i in range(n):
             dx[i] = H[i]
@@ -243,16 +249,21 @@ def _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx):
             x[i] -= dx[i]
         if _norm(dx, n) <= opts[_FINAL_TOL] * (1.0 + _norm(x, n)):
             break
-    hom(x, 1.0, data, H, A, Ht)
+    hom(x, 1.0, data, H, S, Ht)
     residual = _norm(H, n)
     anorm = 0.0
     for j in range(n):
         col = 0.0
         for i in range(n):
-            col += abs(A[i, j])
+            col += abs(S[i, j])
         anorm = max(anorm, col)
+    if not factored:
+        for i in range(n):
+            for j in range(n):
+                A[i, j] = S[i, j]
+        factored = factor(A, R, piv, rdiag, n, pairs)
     cond = np.inf
-    if factor(A, R, piv, rdiag, n, pairs):
+    if factored:
         inv_norm = 0.0
         for j in range(n):
             for i in range(n):
@@ -404,7 +415,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
         info[3] = np.inf
         info[4] = np.inf
         return
-    _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx)
+    _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx, scratch_matrix)
 
 
 @numba.njit(**_inline)
@@ -450,9 +461,9 @@ def refine_batch(hom, x, data, data_row, opts, out_info, n_chunks):
     n_chunks = min(total, n_chunks)
     for chunk in prange(n_chunks):
         H, Ht, mats, work, piv = _buffers(n)
-        A, R, rdiag, tmp, dx = mats[0], mats[2], work[6], work[8], work[5]
+        A, S, R, rdiag, tmp, dx = mats[0], mats[1], mats[2], work[6], work[8], work[5]
         for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
-            _refine(hom, x[k], data[data_row[k]], opts, out_info[k], H, Ht, A, R, piv, rdiag, tmp, dx)
+            _refine(hom, x[k], data[data_row[k]], opts, out_info[k], H, Ht, A, R, piv, rdiag, tmp, dx, S)
 
 
 def chunk_count() -> int:
