@@ -310,23 +310,20 @@ def _rk4(hom, x, t, h, data, pairs, H, Ht, A, R, piv, rdiag, tmp, k1, k2, k3, k4
     return True
 
 
-_BUFFERS = (_C1, _C1, types.complex128[:, :, ::1], _C2, _I1)
+# a worker's scratch, each its own array (views made per call would cost reference counting):
+# H, Ht; the Jacobian A, a scratch matrix S, the Schur complement R; pivots and reciprocal
+# pivots; k1..k4, the trial point, the Newton update and two scratch vectors
+_BUFFERS = (_C1, _C1, _C2, _C2, _C2, _I1, _C1, _C1, _C1, _C1, _C1, _C1, _C1, _C1, _C1)
 
 
 @numba.njit(types.void(HOMOTOPY_TYPE, types.complex128[::1], types.complex128[::1], types.float64[::1],
                        types.float64[::1], *_BUFFERS), **_jit)
-def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
+def track_path(hom, x, data, opts, info, H, Ht, A, S, R, piv, rdiag, k1, k2, k3, k4, xp, dx, scratch, tmp):
     """Track one path from t = 0 to 1 in place; ``info`` gets (code, steps, t, residual, cond).
 
-    Buffers: ``mats[0]`` holds the Jacobian (or its dense LU), ``mats[1]`` is scratch,
-    ``mats[2]`` the Schur complement's LU; ``work`` rows are k1..k4, the trial point, the
-    Newton update, the reciprocal pivots, a scratch vector, and the solver's scratch.
+    The buffers are described at ``_BUFFERS``; A holds the Jacobian (or its dense LU).
     """
     n = x.shape[0]
-    # every view once per path: views made inside the step loop cost reference-count updates
-    k1, k2, k3, k4, xp, dx, rdiag, scratch, tmp = work[0], work[1], work[2], work[3], work[4], work[5], work[6], \
-        work[7], work[8]
-    A, scratch_matrix, R = mats[0], mats[1], mats[2]
     pairs = int(opts[_PAIRS])
     h = opts[_INIT_STEP]
     min_step, max_step = opts[_MIN_STEP], opts[_MAX_STEP]
@@ -365,7 +362,7 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
                 if not factor(A, R, piv, rdiag, n, pairs):
                     break
             else:
-                hom(xp, t1, data, H, scratch_matrix, scratch)
+                hom(xp, t1, data, H, S, scratch)
             for i in range(n):
                 dx[i] = H[i]
             solve(A, R, piv, rdiag, tmp, dx, n, pairs)
@@ -415,14 +412,16 @@ def track_path(hom, x, data, opts, info, H, Ht, mats, work, piv):
         info[3] = np.inf
         info[4] = np.inf
         return
-    _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx, scratch_matrix)
+    _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx, S)
 
 
 @numba.njit(**_inline)
 def _buffers(n):
-    """One worker's scratch: H, Ht, the three Jacobian matrices, the work vectors, the pivots."""
-    return (np.empty(n, np.complex128), np.empty(n, np.complex128), np.empty((3, n, n), np.complex128),
-            np.empty((9, n), np.complex128), np.empty(n, np.int64))
+    """One worker's scratch, as listed at ``_BUFFERS``."""
+    c = np.complex128
+    return (np.empty(n, c), np.empty(n, c), np.empty((n, n), c), np.empty((n, n), c), np.empty((n, n), c),
+            np.empty(n, np.int64), np.empty(n, c), np.empty(n, c), np.empty(n, c), np.empty(n, c), np.empty(n, c),
+            np.empty(n, c), np.empty(n, c), np.empty(n, c), np.empty(n, c))
 
 
 @numba.njit(
@@ -441,13 +440,14 @@ def track_batch(hom, starts, data, opts, out_x, out_info, n_chunks):
     total = n_starts * data.shape[0]
     n_chunks = min(total, n_chunks)
     for chunk in prange(n_chunks):
-        H, Ht, mats, work, piv = _buffers(n)
+        H, Ht, A, S, R, piv, rdiag, k1, k2, k3, k4, xp, dx, scratch, tmp = _buffers(n)
         for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
             x = out_x[k]
             s = starts[k % n_starts]
             for i in range(n):
                 x[i] = s[i]
-            track_path(hom, x, data[k // n_starts], opts, out_info[k], H, Ht, mats, work, piv)
+            track_path(hom, x, data[k // n_starts], opts, out_info[k], H, Ht, A, S, R, piv, rdiag, k1, k2, k3, k4, xp,
+                       dx, scratch, tmp)
 
 
 @numba.njit(
@@ -460,8 +460,7 @@ def refine_batch(hom, x, data, data_row, opts, out_info, n_chunks):
     total, n = x.shape
     n_chunks = min(total, n_chunks)
     for chunk in prange(n_chunks):
-        H, Ht, mats, work, piv = _buffers(n)
-        A, S, R, rdiag, tmp, dx = mats[0], mats[1], mats[2], work[6], work[8], work[5]
+        H, Ht, A, S, R, piv, rdiag, _, _, _, _, _, dx, _, tmp = _buffers(n)
         for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
             _refine(hom, x[k], data[data_row[k]], opts, out_info[k], H, Ht, A, R, piv, rdiag, tmp, dx, S)
 
