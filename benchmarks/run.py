@@ -55,13 +55,15 @@ def first_run_compile() -> float:
 def study_run(config: Path, label: str) -> dict:
     """End-to-end `coopws precompute` in a child (cold output directory, warm kernel cache)."""
     with tempfile.TemporaryDirectory() as out:
+        # VmHWM, not ru_maxrss: a forked child inherits its parent's ru_maxrss on Linux
         code = textwrap.dedent(f"""
-            import resource, sys, time
+            import re, sys, time
             from coopws.cli import main
             t = time.perf_counter()
             rc = main(["precompute", {str(config)!r}, "--out", {out!r}, "--quiet"])
             print("SECONDS", time.perf_counter() - t)
-            print("MAXRSS", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+            status = open("/proc/self/status").read()
+            print("MAXRSS", re.search(r"VmHWM:\\s+(\\d+)", status).group(1))
             sys.exit(rc)
         """)
         proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -196,10 +196,11 @@ class Builder:
         page = Page("index.html", "Workspace multiplicity and fault tolerance of cooperating robots")
         page.sections.append({"heading": None, "items": [self.text(
             "<p>This report reproduces Brake, Bates, Putkaradze and Maciejewski, <em>Workspace Multiplicity and Fault "
-            "Tolerance of Cooperating Robots</em>. Robot 1 suffers a locked-joint failure; robot 2, whose base stands "
-            "at (δ, 0, 0) facing it (yaw ψ), grasps the failed link at position a along a segment and so restores "
-            "motion. The measures: |W1| (robot 1's workspace weighted by its multiplicity m1), |W∩| (the part robot 2 "
-            "can also reach), |Wf| (the fault-tolerant workspace: configurations robot 2 can hold) and "
+            "Tolerance of Cooperating Robots</em>. A joint of robot 1 fails free-swinging; robot 2, whose base stands "
+            "at (δ, 0, 0) yawed by ψ, grasps the link after the failed joint at position a along its segment and so "
+            "holds it. The measures: |W1| (robot 1's workspace weighted by its multiplicity m1), |W∩| (m1 over the "
+            "part robot 2 also reaches), |Wf| (the post-failure workspace: robot-1 configurations robot 2 can hold) "
+            "and "
             "Ω<sub>λ</sub> = (1 − λ)|Wf| + λ(|W1| − |W∩|), maximised over (δ, a) for every segment and λ. "
             "Every number is a Monte Carlo estimate with its standard error (SE); 'tied' cells are within 2 SE of the "
             "optimum by a paired difference on the same samples.</p>")]})
