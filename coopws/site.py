@@ -148,11 +148,6 @@ class Builder:
 
     # ---- pages ----------------------------------------------------------------------------
     def build(self) -> None:
-        if self.out.exists():
-            for child in ("data", "assets"):
-                shutil.rmtree(self.out / child, ignore_errors=True)
-            for old in self.out.glob("*.html"):
-                old.unlink()
         (self.out / "assets").mkdir(parents=True, exist_ok=True)
         self.copy_assets()
         robots = []
@@ -503,12 +498,31 @@ def _esc(text) -> str:
     return str(escape(str(text)))
 
 
+MARKER = ".coopws-site"
+
+
 def build_site(datasets: list[Path], out: Path) -> Path:
+    """Render the site into a fresh directory beside ``out``, then swap it in (never half-written).
+
+    An existing ``out`` is replaced only when it is empty or an earlier coopws site.
+    """
     studies = load_studies(datasets)
     out = Path(out)
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / MARKER).exists())):
+        raise InputError("--out", str(out), "exists and is not a coopws site; refusing to replace it")
+    staging = out.with_name(f".{out.name}.building")
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
     except OSError as exc:
         raise InputError("--out", str(out), f"not writable ({exc.strerror})") from None
-    Builder(studies, out).build()
+    try:
+        Builder(studies, staging).build()
+        (staging / MARKER).write_text("built by coopws site\n")
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    if out.exists():
+        shutil.rmtree(out)
+    staging.rename(out)
     return out

@@ -160,6 +160,19 @@ def test_two_builds_are_byte_identical(site):
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
 
 
+def test_rebuild_replaces_a_site_but_never_a_foreign_directory(site, tmp_path):
+    from coopws.errors import InputError
+
+    rebuilt = build_site(site["datasets"], site["again"])  # an earlier site is replaced whole
+    assert (rebuilt / "index.html").read_bytes() == (site["out"] / "index.html").read_bytes()
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    with pytest.raises(InputError, match="not a coopws site"):
+        build_site(site["datasets"], foreign)
+    assert [p.name for p in foreign.iterdir()] == ["notes.txt"]
+
+
 def test_cli_bad_input_is_one_line_exit_2(tmp_path):
     cmd = [sys.executable, "-m", "coopws.cli", "site", "--datasets", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]
     proc = subprocess.run(cmd, capture_output=True, text=True)
