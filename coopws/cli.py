@@ -51,8 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
                              description="Solve inverse kinematics at a point (or a CSV of points) by parameter "
                                          "homotopy. With --delta, --a and --segment: the post-failure counts "
                                          "m_f and n_pairs with robot 2 grasping robot 1.")
-    solve.add_argument("robot", help="built-in name (see `coopws robots`) or a robot TOML file")
-    solve.add_argument("coords", nargs="*", type=_coords, metavar="X Y [Z]", help="the point (negative values work)")
+    _add_point_args(solve)
     solve.add_argument("--points", type=Path, help="CSV with columns x, y[, z]: one JSON line per row, one batch")
     _add_failure_args(solve)
     solve.add_argument("--method", choices=("decomposed", "coupled"), default="decomposed",
@@ -66,8 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
                             description="Serve a live 3D view (viser, on 127.0.0.1) of every configuration at a "
                                         "point, pre-failure or, with --delta, --a and --segment, post-failure; "
                                         "the GUI moves the point and the grasp and re-solves. Ctrl-C stops it.")
-    view.add_argument("robot", help="built-in name (see `coopws robots`) or a robot TOML file")
-    view.add_argument("coords", nargs="*", type=_coords, metavar="X Y [Z]", help="the point (negative values work)")
+    _add_point_args(view)
     _add_failure_args(view)
     view.add_argument("--study", type=Path, metavar="DATASET",
                       help="a study dataset directory: its samples as a point cloud coloured by m1")
@@ -80,6 +78,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="dataset directories, or directories holding them (default: datasets)")
     site.add_argument("--out", type=Path, default=Path("public"), help="output directory (default: public)")
     return parser
+
+
+def _add_point_args(p):
+    p.add_argument("robot", help="built-in name (see `coopws robots`) or a robot TOML file")
+    p.add_argument("coords", nargs="*", type=_coords, metavar="X Y [Z]", help="the point (negative values work)")
 
 
 def _add_failure_args(p):
