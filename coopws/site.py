@@ -161,9 +161,8 @@ class Builder:
             self.pages += [self.maps_page(s), self.omega_page(s), self.measures_page(s), self.method_page(s)]
         nav = self.nav(robots)
         index = self.index_page(robots)
-        self.render("index.html", index, nav)
-        for page in self.pages:
-            self.render("page.html", page, nav)
+        for page in [index] + self.pages:
+            self.render(page, nav)
 
     def copy_assets(self) -> None:
         import plotly
@@ -182,8 +181,8 @@ class Builder:
                       {"href": f"{s.name}-method.html", "label": f"{s.name}: method"}]
         return items
 
-    def render(self, template: str, page, nav) -> None:
-        html = self.env.get_template(template).render(page=page, nav=nav)
+    def render(self, page, nav) -> None:
+        html = self.env.get_template("page.html").render(page=page, nav=nav)
         (self.out / page.file).write_text(html, encoding="utf-8")
 
     # ---- index ----------------------------------------------------------------------------
