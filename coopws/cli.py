@@ -125,6 +125,8 @@ def read_points(path: Path, dim: int) -> np.ndarray:
         frame = pd.read_csv(path)
     except Exception as exc:  # pandas raises many types for malformed CSV
         raise InputError("--points", str(path), f"not a readable CSV ({exc.__class__.__name__})") from None
+    if frame.empty:
+        raise InputError("--points", str(path), "has no rows")
     cols = ["x", "y", "z"][:dim]
     missing = [c for c in cols if c not in frame.columns]
     if missing:

@@ -186,6 +186,8 @@ def parse_study(data: dict, filename: str = "study") -> Study:
     if sampler not in ("mc", "sobol"):
         raise InputError(where("sampler"), sampler, "must be 'mc' or 'sobol'")
     replicates = _int(data.get("replicates", 8 if sampler == "sobol" else 1), where("replicates"), 1)
+    if sampler == "mc" and replicates != 1:
+        raise InputError(where("replicates"), replicates, "replicates are for the 'sobol' sampler (mc: 1)")
     if sampler == "sobol":
         if replicates < 2:
             raise InputError(where("replicates"), replicates, "a Sobol standard error needs at least 2 replicates")

@@ -78,6 +78,13 @@ def test_bad_arguments_give_one_line_and_exit_2(args, needle):
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
 
 
+def test_empty_points_file_is_an_error(tmp_path):
+    empty = tmp_path / "empty.csv"
+    empty.write_text("x,y\n")
+    proc = run("solve", "planar2", "--points", empty, check=False)
+    assert proc.returncode == 2 and "has no rows" in proc.stderr and proc.stderr.count("\n") == 1
+
+
 def test_bad_robot_file_on_the_cli(tmp_path):
     bad = tmp_path / "arm.toml"
     bad.write_text('convention = "standard"\n[[joints]]\nalpha_deg = 0\na = 1\nd = 0\nmin_deg = 10\nmax_deg = -10\n')

@@ -84,6 +84,8 @@ def test_sobol_rounds_up_and_says_so():
         ({"samples": "many"}, "samples"),
         ({"robot1": "nosuch"}, "robot"),
         ({"lam": [0.5, "half"]}, "lam"),
+        ({"replicates": 4}, "replicates"),
+        ({"robot2": "puma3"}, "robot2"),
     ],
 )
 def test_bad_study_configs_give_one_line_errors(change, needle):
