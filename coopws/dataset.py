@@ -145,8 +145,9 @@ def _run_dask(client, cluster, study, todo, store) -> None:
             cluster.close()
 
 
-def _load_chunks(directory: Path, study: Study, kind: str) -> dict[str, np.ndarray]:
-    parts = [np.load(_chunk_path(directory, kind, k)) for kk, k, _ in units(study) if kk == kind]
+def _load_chunks(directory: Path, kind: str) -> dict[str, np.ndarray]:
+    """Every chunk of one kind, in index order (the names are zero-padded), stacked."""
+    parts = [np.load(p) for p in sorted((directory / "chunks").glob(f"{kind}_*.npz"))]
     if not parts:
         return {}
     keys = parts[0].files
@@ -161,7 +162,8 @@ def _reduce(study: Study, directory: Path, seconds: float) -> None:
     from . import api
     from .systems import ik_system
 
-    data = _load_chunks(directory, study, "samples")
+    data = _load_chunks(directory, "samples")
+    maps_data = _load_chunks(directory, "maps")
     points, replicate = sample_points(study)
     rep = replicate if study.sampler == "sobol" else None
     V = study.volume
@@ -227,7 +229,7 @@ def _reduce(study: Study, directory: Path, seconds: float) -> None:
         "wf": pd.DataFrame(wf_rows),
         "omega": pd.DataFrame(omega_rows),
         "optimum": pd.DataFrame(optimum_rows),
-        "maps": _maps_table(study, directory),
+        "maps": _maps_table(study, maps_data),
         "convergence": pd.DataFrame({"n": ns, "W1": conv, "W1_se": conv_se}),
     }
     for name, frame in tables.items():
@@ -241,7 +243,7 @@ def _reduce(study: Study, directory: Path, seconds: float) -> None:
                         "unknowns": [str(u) for u in system.unknowns], "params": [str(p) for p in system.params],
                         "degrees": list(system.degrees), "total_degree": system.total_degree,
                         "start_solutions": start.count, "start_stats": start.stats})
-    chunk_seconds = float(sum(float(np.load(p)["seconds"]) for p in sorted((directory / "chunks").glob("*.npz"))))
+    chunk_seconds = float(data["seconds"].sum() + (maps_data["seconds"].sum() if maps_data else 0.0))
     r1 = study.r1
     meta = {
         "study": study.name, "dataset": study.dataset_name, "digest": study.digest, "config": study.content(),
@@ -271,8 +273,7 @@ def _failure_cases(robot) -> list[dict]:
             for k in range(1, robot.n + 1)]
 
 
-def _maps_table(study: Study, directory: Path) -> pd.DataFrame:
-    data = _load_chunks(directory, study, "maps")
+def _maps_table(study: Study, data: dict[str, np.ndarray]) -> pd.DataFrame:
     if not data:
         return pd.DataFrame()
     frames, offset = [], 0
