@@ -91,6 +91,9 @@ _jit = dict(cache=True, nogil=True, error_model="numpy", fastmath=False)
 # small helpers are inlined into the tracker: no call overhead, and array views that the
 # reference-count pruner can remove
 _inline = dict(_jit, inline="always")
+# the per-path functions run without reference counting: numba's atomic incref/decref of every
+# array passed to a helper or to the homotopy cost more than the arithmetic (2x on the planar IK)
+_hot = dict(_jit, _nrt=False)
 
 
 @numba.njit(types.complex128(types.complex128), **_inline)
@@ -227,7 +230,7 @@ def _velocity(hom, x, t, data, pairs, H, Ht, A, R, piv, rdiag, tmp, out):
 
 
 @numba.njit(types.void(HOMOTOPY_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1, *_LINALG, _C1,
-                       _C2), **_jit)
+                       _C2), **_hot)
 def _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx, S):
     """Newton at t = 1, then the residual and 1-norm condition number re-evaluated there.
 
@@ -317,7 +320,7 @@ _BUFFERS = (_C1, _C1, _C2, _C2, _C2, _I1, _C1, _C1, _C1, _C1, _C1, _C1, _C1, _C1
 
 
 @numba.njit(types.void(HOMOTOPY_TYPE, types.complex128[::1], types.complex128[::1], types.float64[::1],
-                       types.float64[::1], *_BUFFERS), **_jit)
+                       types.float64[::1], *_BUFFERS), **_hot)
 def track_path(hom, x, data, opts, info, H, Ht, A, S, R, piv, rdiag, k1, k2, k3, k4, xp, dx, scratch, tmp):
     """Track one path from t = 0 to 1 in place; ``info`` gets (code, steps, t, residual, cond).
 
