@@ -66,30 +66,60 @@ def decomposed(robot1: Robot, ik1: IKCounts, segment: Segment, delta: float, a: 
     solutions, all that the counts need). ``chain1``: robot 1's chain points and end effector
     at ``ik1.q``, when the caller already has them (a study reuses them for every cell).
     """
-    T, S1 = ik1.weight.shape
     chain, ee = chain1 if chain1 is not None else robot1.chain_points(ik1.q)
     grasp = robot1.grasp_point(segment, np.float64(a), chain, ee)
-    m2 = np.zeros((T, S1), dtype=np.int64)
-    failed = ik1.failed.copy()
     solved = (ik1.weight > 0) if solve_mask is None else solve_mask
     if robot1.holds_nothing(segment, a):
         solved = np.zeros_like(solved)
-    ik2 = None
-    paths = ik1.weight.size
-    if solved.any():
-        local = to_robot2_frame(grasp[solved], delta, yaw2_deg)
-        # beyond robot 2's rigorous reach bound there is no real solution: nothing to track
-        reachable = np.linalg.norm(local, axis=1) <= robot2.reach() * (1 + 1e-9)
-        result = solver2.solve(local[reachable])
-        paths += result.paths
-        reached = ik_counts(result, robot2)
-        ik2 = _scatter(reached, reachable)
-        m2[solved] = ik2.m
-        np.add.at(failed, np.nonzero(solved)[0], ik2.failed)
-    weight1 = ik1.weight
-    m_f = (weight1 * (m2 >= 1)).sum(axis=1)
-    n_pairs = (weight1 * m2).sum(axis=1)
-    return PostFailureCounts(m_f, n_pairs, paths, failed, m2, grasp, solved, ik1, ik2)
+    m2, failed2, paths, ik2 = _robot2_at_grasps(grasp[None], solved[None], delta, yaw2_deg, solver2, robot2)
+    m_f, n_pairs = _pair_counts(ik1.weight, m2)
+    return PostFailureCounts(m_f[0], n_pairs[0], ik1.weight.size + paths, ik1.failed + failed2[0], m2[0], grasp,
+                             solved, ik1, ik2)
+
+
+@dataclass
+class CellCounts:
+    m_f: np.ndarray  # (C, T)
+    n_pairs: np.ndarray  # (C, T)
+    failed: np.ndarray  # (C, T) robot 2's failed paths
+    paths: int  # robot-2 paths tracked
+
+
+def decomposed_cells(robot1: Robot, ik1: IKCounts, cells: list[tuple[Segment, float]], delta: float,
+                     yaw2_deg: float, solver2: Solver, robot2: Robot,
+                     chain1: tuple[np.ndarray, np.ndarray] | None = None) -> CellCounts:
+    """``decomposed`` for many (segment, a) cells at one δ and ψ, with one robot-2 solve for all."""
+    chain, ee = chain1 if chain1 is not None else robot1.chain_points(ik1.q)
+    grasp = np.stack([robot1.grasp_point(segment, np.float64(a), chain, ee) for segment, a in cells])
+    held = ik1.weight > 0
+    solved = np.stack([held & (not robot1.holds_nothing(segment, a)) for segment, a in cells])
+    m2, failed2, paths, _ = _robot2_at_grasps(grasp, solved, delta, yaw2_deg, solver2, robot2)
+    m_f, n_pairs = _pair_counts(ik1.weight, m2)
+    return CellCounts(m_f, n_pairs, failed2, paths)
+
+
+def _robot2_at_grasps(grasp: np.ndarray, solved: np.ndarray, delta: float, yaw2_deg: float, solver2: Solver,
+                      robot2: Robot) -> tuple[np.ndarray, np.ndarray, int, IKCounts | None]:
+    """Robot 2's IK at the grasp points (C, T, S1, dim) where ``solved``: m2 (C, T, S1), failed
+    paths (C, T), paths tracked, and robot 2's counts at the solved points (in ``solved`` order)."""
+    m2 = np.zeros(solved.shape, dtype=np.int64)
+    failed = np.zeros(solved.shape[:2], dtype=np.int64)
+    if not solved.any():
+        return m2, failed, 0, None
+    local = to_robot2_frame(grasp[solved], delta, yaw2_deg)
+    # beyond robot 2's rigorous reach bound there is no real solution: nothing to track
+    reachable = np.linalg.norm(local, axis=1) <= robot2.reach() * (1 + 1e-9)
+    result = solver2.solve(local[reachable])
+    ik2 = _scatter(ik_counts(result, robot2), reachable)
+    m2[solved] = ik2.m
+    cell, target = np.nonzero(solved)[:2]
+    np.add.at(failed, (cell, target), ik2.failed)
+    return m2, failed, result.paths, ik2
+
+
+def _pair_counts(weight1: np.ndarray, m2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """m_f = Σ_θ w(θ)·[m2 >= 1] and n_pairs = Σ_θ w(θ)·m2, over robot 1's solutions (last axis)."""
+    return (weight1 * (m2 >= 1)).sum(axis=-1), (weight1 * m2).sum(axis=-1)
 
 
 def _scatter(counts: IKCounts, rows: np.ndarray) -> IKCounts:

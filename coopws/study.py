@@ -286,7 +286,7 @@ def compute_samples_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarr
     """Algorithm 1 on a chunk of samples: m1, m2 per (ψ, δ), m_f and n_pairs per (ψ, δ, a, segment)."""
     from . import api
     from .multiplicity import ik_counts
-    from .postfailure import decomposed, to_robot2_frame
+    from .postfailure import decomposed_cells, to_robot2_frame
     from .systems import ik_system
 
     r1, r2 = study.r1, study.r2
@@ -310,16 +310,15 @@ def compute_samples_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarr
     n_pairs = np.zeros((T, Y, D, A, G), dtype=np.int16)
     failed_f = np.zeros((Y, D, A, G), dtype=np.int64)
     chain1 = r1.chain_points(c1.q)
-    for g, label in enumerate(study.segments):
-        segment = r1.segment(label)
-        for y, yaw in enumerate(study.yaw2_deg):
-            for d, delta in enumerate(study.delta):
-                for k, a in enumerate(study.a):
-                    pf = decomposed(r1, c1, segment, delta, a, yaw, solver2, r2, chain1=chain1)
-                    m_f[:, y, d, k, g] = pf.m_f
-                    n_pairs[:, y, d, k, g] = pf.n_pairs
-                    failed_f[y, d, k, g] = (pf.failed - c1.failed).sum()
-                    paths += pf.paths - c1.weight.size
+    cells = [(r1.segment(label), a) for label in study.segments for a in study.a]
+    for y, yaw in enumerate(study.yaw2_deg):
+        for d, delta in enumerate(study.delta):
+            pf = decomposed_cells(r1, c1, cells, delta, yaw, solver2, r2, chain1=chain1)
+            # cells run segment-major: (G, A) -> (A, G)
+            m_f[:, y, d] = pf.m_f.reshape(G, A, T).transpose(2, 1, 0)
+            n_pairs[:, y, d] = pf.n_pairs.reshape(G, A, T).transpose(2, 1, 0)
+            failed_f[y, d] = pf.failed.sum(axis=1).reshape(G, A).T
+            paths += pf.paths
     return {"m1": c1.m.astype(np.int16), "out1": c1.out_of_limits.astype(np.int16), "failed1": c1.failed.astype(np.int16),
             "m2": m2, "failed2": failed2, "m_f": m_f, "n_pairs": n_pairs, "failed_f": failed_f,
             "paths": np.array(paths), "retried": np.array(int(ik1.result.retried.sum()))}
