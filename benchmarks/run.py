@@ -86,15 +86,18 @@ def main() -> None:
     figures = {}
     figures["first_run_compile_s"] = first_run_compile()
 
+    for name, robot, half, dim in (("planar", "planar2", 2.0, 2), ("puma", "puma3", 0.9, 3)):
+        solver = Solver(ik_system(api.load_robot(robot)), seed=0)
+        targets = np.random.default_rng(0).uniform(-half, half, (20_000, dim))
+        solver.solve(targets[:100])
+        for threads in (1, numba.config.NUMBA_NUM_THREADS):
+            numba.set_num_threads(threads)
+            seconds, result = timed(lambda: solver.solve(targets, retry=False))
+            figures[f"{name}_ik_us_per_path_{threads}core"] = seconds / result.paths * 1e6
+        figures[f"{name}_ik_mean_steps"] = float(result.steps.mean())
+
     puma = api.load_robot("puma3")
-    solver = Solver(ik_system(puma), seed=0)
     targets = np.random.default_rng(0).uniform(-0.9, 0.9, (20_000, 3))
-    solver.solve(targets[:100])
-    for threads in (1, numba.config.NUMBA_NUM_THREADS):
-        numba.set_num_threads(threads)
-        seconds, result = timed(lambda: solver.solve(targets, retry=False))
-        figures[f"puma_ik_us_per_path_{threads}core"] = seconds / result.paths * 1e6
-    figures["puma_ik_mean_steps"] = float(result.steps.mean())
 
     seconds, sol = timed(lambda: api.solve_points(puma, targets))
     figures["m1_samples_per_s"] = targets.shape[0] / seconds

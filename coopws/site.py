@@ -7,6 +7,7 @@ function of the datasets: stable figure ids, no timestamps, plotly.js shipped on
 """
 from __future__ import annotations
 
+import importlib.resources
 import json
 import math
 import re
@@ -21,7 +22,8 @@ from markupsafe import Markup
 from . import figures as F
 from .errors import InputError
 
-TEMPLATES = Path(__file__).resolve().parent.parent / "site_templates"
+# top-level site_templates/ in the repository, installed as the package coopws.site_templates
+TEMPLATES = Path(str(importlib.resources.files("coopws.site_templates")))
 ASSETS = ("style.css", "lambda.js")
 
 # The paper's Table 2 (planar, segment 2): rows δ × a, paper values
