@@ -166,12 +166,9 @@ def cmd_solve(args) -> None:
     if case is None:
         sol = api.solve_points(robot, points, args.seed)
         for t, point in enumerate(points):
-            configs = []
-            for s in np.flatnonzero(sol.counts.real[t]):
-                reps = all_representatives(sol.counts.q[t, s], robot)
-                for q, inside in reps:
-                    configs.append({"joints_deg": _degrees(q), "real": True, "within_limits": inside,
-                                    "residual": float(sol.result.residual[t, s])})
+            configs = [{"joints_deg": _degrees(q), "real": True, "within_limits": inside,
+                        "residual": float(sol.result.residual[t, s]), "max_imag": float(sol.counts.max_imag[t, s])}
+                       for s in np.flatnonzero(sol.counts.real[t]) for q, inside in all_representatives(sol.counts.q[t, s], robot)]
             record = {"robot": robot.name, "point": point.tolist(), "paths": int(sol.counts.q.shape[1]),
                       "failed_paths": int(sol.counts.failed[t]), "m": int(sol.counts.m[t]),
                       "n_real": int(sol.counts.n_real[t]), "configurations": configs}
@@ -180,44 +177,62 @@ def cmd_solve(args) -> None:
     delta, a, segment = case
     robot2 = api.load_robot(args.robot2) if args.robot2 else robot
     if args.method == "coupled":
-        res = api.solve_post_failure(robot, points, delta, a, segment, robot2, args.yaw2, "coupled", args.seed)
-        ik1 = api.solve_points(robot, points, args.seed).counts  # lists robot 1's solutions outside any pair too
-        for t, point in enumerate(points):
-            pairs, held = [], []
-            for s in np.flatnonzero(res.real[t]):
-                q1, q2 = res.q1[t, s], res.q2[t, s]
-                inside = bool(res.weight1[t, s] > 0 and res.weight2[t, s] > 0)
-                pairs.append({"joints_deg": _degrees(q1), "joints2_deg": _degrees(q2),
-                              "grasp_point": _grasp(robot, segment, q1, a), "within_limits": inside})
-                if inside and res.n_pairs[t] > 0:
-                    held.append(q1)
-            robot1_list = [{"joints_deg": _degrees(ik1.q[t, s]), "within_limits": bool(ik1.weight[t, s] > 0),
-                            "held": any(np.allclose(ik1.q[t, s], q1, atol=1e-7) for q1 in held)}
-                           for s in np.flatnonzero(ik1.real[t])]
-            _emit({"method": "coupled", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
-                   "n_pairs": int(res.n_pairs[t]), "paths": int(res.real.shape[1]), "failed_paths": int(res.failed[t]),
-                   "robot1": robot1_list, "configurations": pairs}, args.json)
-        return
+        _solve_coupled(args, robot, robot2, points, delta, a, segment)
+    else:
+        _solve_decomposed(args, robot, robot2, points, delta, a, segment)
+
+
+def _solve_decomposed(args, robot, robot2, points, delta, a, segment) -> None:
+    from . import api
+    from .multiplicity import all_representatives
+
     res = api.solve_post_failure(robot, points, delta, a, segment, robot2, args.yaw2, "decomposed", args.seed,
                                  solve_all_real=True)
-    ik1 = res.ik1
+    ik1, ik2 = res.ik1, res.ik2
     rows = np.cumsum(res.solved.ravel()).reshape(res.solved.shape) - 1
     for t, point in enumerate(points):
         robot1_list, pairs = [], []
         for s in np.flatnonzero(ik1.real[t]):
-            inside1 = bool(ik1.weight[t, s] > 0)
-            robot1_list.append({"joints_deg": _degrees(ik1.q[t, s]), "within_limits": inside1,
-                                "held": bool(inside1 and res.m2[t, s] >= 1)})
+            reps1 = all_representatives(ik1.q[t, s], robot)
+            robot1_list += [{"joints_deg": _degrees(q1), "within_limits": in1, "held": bool(in1 and res.m2[t, s] >= 1),
+                             "max_imag": float(ik1.max_imag[t, s])} for q1, in1 in reps1]
             if not res.solved[t, s]:
                 continue
             r = rows[t, s]
-            for s2 in np.flatnonzero(res.ik2.real[r]):
-                pairs.append({"joints_deg": _degrees(ik1.q[t, s]), "joints2_deg": _degrees(res.ik2.q[r, s2]),
-                              "grasp_point": res.grasp[t, s].tolist(),
-                              "within_limits": bool(inside1 and res.ik2.weight[r, s2] > 0)})
-        paths = int(ik1.q.shape[1]) + int(np.count_nonzero(res.solved[t])) * (res.ik2.q.shape[1] if res.ik2 else 0)
+            for s2 in np.flatnonzero(ik2.real[r]):
+                pairs += [{"joints_deg": _degrees(q1), "joints2_deg": _degrees(q2), "grasp_point": res.grasp[t, s].tolist(),
+                           "within_limits": bool(in1 and in2), "max_imag": float(max(ik1.max_imag[t, s], ik2.max_imag[r, s2]))}
+                          for q1, in1 in reps1 for q2, in2 in all_representatives(ik2.q[r, s2], robot2)]
+        paths = int(ik1.q.shape[1]) + int(np.count_nonzero(res.solved[t])) * (ik2.q.shape[1] if ik2 else 0)
         _emit({"method": "decomposed", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
                "n_pairs": int(res.n_pairs[t]), "paths": paths, "failed_paths": int(res.failed[t]),
+               "robot1": robot1_list, "configurations": pairs}, args.json)
+
+
+def _solve_coupled(args, robot, robot2, points, delta, a, segment) -> None:
+    from . import api
+    from .multiplicity import all_representatives
+
+    res = api.solve_post_failure(robot, points, delta, a, segment, robot2, args.yaw2, "coupled", args.seed)
+    ik1 = api.solve_points(robot, points, args.seed).counts  # lists robot 1's solutions outside any pair too
+    holds = not robot.holds_nothing(robot.segment(segment), a)
+    for t, point in enumerate(points):
+        pairs, held = [], []
+        for s in np.flatnonzero(res.real[t]):
+            for q1, in1 in all_representatives(res.q1[t, s], robot):
+                for q2, in2 in all_representatives(res.q2[t, s], robot2):
+                    inside = bool(in1 and in2 and holds)
+                    pairs.append({"joints_deg": _degrees(q1), "joints2_deg": _degrees(q2),
+                                  "grasp_point": _grasp(robot, segment, q1, a), "within_limits": inside,
+                                  "max_imag": float(res.max_imag[t, s])})
+                    if inside:
+                        held.append(q1)
+        robot1_list = [{"joints_deg": _degrees(q1), "within_limits": in1,
+                        "held": any(np.allclose(q1, other, atol=1e-7) for other in held),
+                        "max_imag": float(ik1.max_imag[t, s])}
+                       for s in np.flatnonzero(ik1.real[t]) for q1, in1 in all_representatives(ik1.q[t, s], robot)]
+        _emit({"method": "coupled", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
+               "n_pairs": int(res.n_pairs[t]), "paths": int(res.real.shape[1]), "failed_paths": int(res.failed[t]),
                "robot1": robot1_list, "configurations": pairs}, args.json)
 
 

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .multiplicity import IKCounts, configuration_weight, first_representative, ik_counts, is_real, joint_angles
+from .multiplicity import (IKCounts, configuration_weight, first_representative, ik_counts, is_real, joint_angles,
+                           max_imag)
 from .robots import Robot, Segment
 from .solve import SolveResult, Solver
 from .tracker import ReturnCode
@@ -144,6 +145,7 @@ class CoupledCounts:
     real: np.ndarray  # (T, S)
     weight1: np.ndarray  # (T, S)
     weight2: np.ndarray  # (T, S)
+    max_imag: np.ndarray  # (T, S) raw, to recount with another threshold
 
 
 def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bool = False) -> CoupledCounts:
@@ -168,4 +170,4 @@ def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bo
         counted[:, j] = pair[:, j] & ~seen
     m_f = (w1 * counted).sum(axis=1)
     return CoupledCounts(m_f, n_pairs, result.paths, result.failed, first_representative(q1_raw, robot1.limits_rad),
-                         first_representative(q2_raw, robot2.limits_rad), real, w1, w2)
+                         first_representative(q2_raw, robot2.limits_rad), real, w1, w2, max_imag(result.x))

@@ -133,9 +133,10 @@ def solve_at(robot1: Robot, point, case=None, robot2: Robot | None = None, yaw2_
         if not res.solved[0, s]:
             continue
         r = rows[0, s]
-        for s2 in np.flatnonzero(res.ik2.real[r]):
-            configs.append(Configuration(ik1.q[0, s], bool(ik1.weight[0, s] > 0), res.ik2.q[r, s2],
-                                         bool(res.ik2.weight[r, s2] > 0), res.grasp[0, s], int(res.m2[0, s])))
+        configs += [Configuration(q1, in1, q2, in2, res.grasp[0, s], int(res.m2[0, s]))
+                    for s2 in np.flatnonzero(res.ik2.real[r])
+                    for q1, in1 in all_representatives(ik1.q[0, s], robot1)
+                    for q2, in2 in all_representatives(res.ik2.q[r, s2], robot2)]
     return PointSolution(pts[0], case, configs, int(ik1.m[0]), int(ik1.n_real[0]), int(res.failed[0]),
                          int(res.m_f[0]), int(res.n_pairs[0]), time.perf_counter() - start)
 

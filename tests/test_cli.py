@@ -28,7 +28,8 @@ def test_solve_json_single_point_with_negative_coordinates():
     assert record["n_real"] == len(record["configurations"])
     assert record["m"] == sum(c["within_limits"] for c in record["configurations"])
     for c in record["configurations"]:
-        assert set(c) == {"joints_deg", "real", "within_limits", "residual"} and c["residual"] < 1e-12
+        assert set(c) == {"joints_deg", "real", "within_limits", "residual", "max_imag"}
+        assert c["residual"] < 1e-12 and c["max_imag"] <= 1e-8
 
 
 def test_solve_points_csv_keeps_row_order(tmp_path):
@@ -47,6 +48,25 @@ def test_solve_post_failure(method):
     assert record["n_pairs"] == sum(c["within_limits"] for c in record["configurations"])
     assert record["m_f"] == sum(r["held"] for r in record["robot1"])
     assert record["paths"] == (4 if method == "coupled" else 2 + 2 * len(record["robot1"]))
+
+
+@pytest.mark.parametrize("method", ["decomposed", "coupled"])
+def test_wide_joint_ranges_list_every_configuration(tmp_path, method):
+    """Joint 1 in [-200°, 200°]: a solution with |q1| > 160° stands for two configurations, 360° apart."""
+    text = (Path(__file__).resolve().parent.parent / "coopws" / "data" / "robots" / "planar2.toml").read_text()
+    wide = tmp_path / "wide.toml"
+    wide.write_text(text.replace('name = "planar2"', 'name = "wide"').replace("min_deg = -120.0", "min_deg = -200.0", 1)
+                    .replace("max_deg = 120.0", "max_deg = 200.0", 1))
+    ik = json.loads(run("solve", wide, "-1.95", "0", "--json").stdout)  # q1 = ±167°
+    assert ik["n_real"] == 2 and ik["m"] == 4 == len(ik["configurations"])
+    angles = sorted(c["joints_deg"][0] for c in ik["configurations"])
+    assert any(abs((b - a) - 360.0) < 1e-6 for a in angles for b in angles)
+    args = ["solve", wide, "-1.95", "0", "--delta", "0.3", "--a", "0.406", "--segment", "2", "--method", method,
+            "--robot2", "planar2", "--json"]
+    record = json.loads(run(*args).stdout)
+    assert len(record["robot1"]) == 4
+    assert record["m_f"] == sum(r["held"] for r in record["robot1"]) == 4
+    assert record["n_pairs"] == sum(c["within_limits"] for c in record["configurations"]) == 8
 
 
 def test_methods_agree_on_the_cli():

@@ -106,6 +106,18 @@ def test_scene_draws_one_configuration_per_solve_entry(capsys, robot, point, cas
             assert f"n_pairs = **{record['n_pairs']}**" in app.gui_panel.content
 
 
+def test_wide_joint_range_draws_every_representative(capsys, tmp_path):
+    """Joint 1 in [-200°, 200°]: at (-1.95, 0) each solution stands for two configurations."""
+    text = (Path(__file__).resolve().parent.parent / "coopws" / "data" / "robots" / "planar2.toml").read_text()
+    wide = tmp_path / "wide.toml"
+    wide.write_text(text.replace("min_deg = -120.0", "min_deg = -200.0", 1).replace("max_deg = 120.0", "max_deg = 200.0", 1))
+    point, case = (-1.95, 0.0), (0.3, 0.406, "2")
+    record = solve_json(capsys, wide, *point, *failure_args(case))
+    assert (record["m_f"], record["n_pairs"]) == (4, 8)  # 2 solutions x 2 representatives, each held twice
+    with viewer.ViewerApp(str(wide), point, case, port=0) as app:
+        assert_scene_matches_solve(app, load_robot(wide), record, case)
+
+
 def test_delta_through_the_gui_handle_redraws(capsys, puma_pair):
     app = puma_pair
     before = np.asarray(app.nodes["/ghosts/links"].batched_positions).copy()
