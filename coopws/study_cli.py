@@ -31,11 +31,15 @@ def add_study_verbs(verbs, add_failure_args, number, seed) -> None:
     mea.add_argument("--lam", type=number("--lam"), default=1.0 / 3.0)
     mea.add_argument("--json", action="store_true")
 
-    que = verbs.add_parser("query", help="answer from a finished dataset (Ω grid, optimum, ties)")
-    que.add_argument("dataset", type=Path)
-    que.add_argument("--lam", type=number("--lam"))
-    que.add_argument("--segment")
-    que.add_argument("--count", choices=("held", "pairs"), default="held")
+    que = verbs.add_parser("query", help="answer from a finished dataset (Ω grid, optimum, ties)",
+                           description="The optimum (δ*, a*) of Ω_λ per segment and λ, the cells statistically "
+                                       "tied with it, and the Ω grid, read from a finished dataset.")
+    que.add_argument("dataset", type=Path, help="a dataset directory written by `coopws precompute`")
+    que.add_argument("--lam", type=number("--lam"), help="one of the dataset's λ values, e.g. 1/3 (default: all)")
+    que.add_argument("--segment", help="one of the dataset's segments (default: all)")
+    que.add_argument("--count", choices=("held", "pairs"), default="held",
+                     help="m_f (held robot-1 configurations, default) or n_pairs")
+    que.add_argument("--json", action="store_true", help="one JSON object per (segment, λ), with the whole grid")
 
 
 def cmd_precompute(args) -> None:
@@ -105,7 +109,14 @@ def cmd_measure(args) -> None:
         record["notes"] = list(study.notes)
     record.update(samples=meta["samples"], box=study.box, failed_paths=sum(meta["failed_paths"].values()) -
                   meta["failed_paths"]["targets_retried"])
-    print(json.dumps(record) if args.json else "\n".join(f"{k}: {v}" for k, v in record.items()))
+    print(json.dumps(record) if args.json else "\n".join(_measure_line(k, v) for k, v in record.items()))
+
+
+def _measure_line(key: str, value) -> str:
+    if isinstance(value, dict) and "se" in value:
+        extra = "".join(f", {k} = {v:.6g}" for k, v in value.items() if k not in ("value", "se"))
+        return f"{key} = {value['value']:.6g} ± {value['se']:.2g}{extra}"
+    return f"{key}: {value}"
 
 
 def cmd_query(args) -> None:
@@ -125,12 +136,30 @@ def cmd_query(args) -> None:
         omega, optimum = omega[omega["segment"] == args.segment], optimum[optimum["segment"] == args.segment]
     omega, optimum = omega[omega["count"] == args.count], optimum[optimum["count"] == args.count]
     for _, row in optimum.iterrows():
-        ties = omega[(omega["lam"] == row["lam"]) & (omega["segment"] == row["segment"]) & omega["tied"]]
-        print(json.dumps({"count": row["count"], "lam": row["lam"], "segment": row["segment"], "yaw2": row["yaw2"],
-                          "delta": row["delta"], "a": row["a"], "omega": row["omega"], "omega_se": row["omega_se"],
-                          "tied": ties[["yaw2", "delta", "a", "omega"]].to_dict("records"),
-                          "grid": omega[(omega["lam"] == row["lam"]) & (omega["segment"] == row["segment"])]
-                          [["yaw2", "delta", "a", "omega", "omega_se"]].to_dict("records")}))
+        cells = omega[(omega["lam"] == row["lam"]) & (omega["segment"] == row["segment"])]
+        ties = cells[cells["tied"]]
+        if args.json:
+            print(json.dumps({"count": row["count"], "lam": row["lam"], "segment": row["segment"], "yaw2": row["yaw2"],
+                              "delta": row["delta"], "a": row["a"], "omega": row["omega"], "omega_se": row["omega_se"],
+                              "tied": ties[["yaw2", "delta", "a", "omega"]].to_dict("records"),
+                              "grid": cells[["yaw2", "delta", "a", "omega", "omega_se"]].to_dict("records")}))
+        else:
+            print(_query_text(meta["dataset"], row, ties, cells))
+
+
+def _query_text(dataset: str, row, ties, cells) -> str:
+    """The optimum, its ties and the Ω grid (rows δ, columns a) as text."""
+    lines = [f"{dataset}: segment {row['segment']}, λ = {row['lam']:.6g}, count {row['count']}",
+             f"  optimum  δ* = {row['delta']:.4g}, a* = {row['a']:.4g}, ψ = {row['yaw2']:g}°: "
+             f"Ω = {row['omega']:.4f} ± {row['omega_se']:.4f}",
+             f"  tied with it (paired difference < 2 SE): {len(ties)} cell(s): "
+             + ", ".join(f"(δ {t['delta']:.4g}, a {t['a']:.4g})" for _, t in ties.iterrows())]
+    for yaw, grid in cells.groupby("yaw2"):
+        table = grid.pivot(index="delta", columns="a", values="omega")
+        table.index = [f"δ={v:.4g}" for v in table.index]
+        table.columns = [f"a={v:.3g}" for v in table.columns]
+        lines += [f"  Ω grid, ψ = {yaw:g}° (rows δ, columns a):", table.to_string(float_format=lambda v: f"{v:.3f}")]
+    return "\n".join(lines)
 
 
 def handlers() -> dict:

@@ -150,9 +150,13 @@ def test_dask_local_cluster_equals_serial(tmp_path):
 
 def test_query_answers_from_dataset(tmp_path):
     directory = precompute(parse_study(SMALL), tmp_path, quiet=True)
-    proc = subprocess.run([COOPWS, "query", str(directory), "--lam", "0.3333333333333333", "--segment", "2"],
+    proc = subprocess.run([COOPWS, "query", str(directory), "--lam", "0.3333333333333333", "--segment", "2", "--json"],
                           capture_output=True, text=True, check=True)
     record = json.loads(proc.stdout.splitlines()[0])
+    text = subprocess.run([COOPWS, "query", str(directory), "--lam", "1/3", "--segment", "2"],
+                          capture_output=True, text=True, check=True).stdout
+    assert f"δ* = {record['delta']:.4g}, a* = {record['a']:.4g}" in text and f"Ω = {record['omega']:.4f}" in text
+    assert len([line for line in text.splitlines() if line.startswith("δ=")]) == 3  # the 3 x 3 grid
     meta, tables = load_dataset(directory)
     opt = tables["optimum"]
     row = opt[(opt["count"] == "held") & (opt["segment"] == "2") & np.isclose(opt["lam"], 1 / 3)].iloc[0]
