@@ -88,23 +88,22 @@ _PAIRS = 15  # appended by ``options_array``: the Jacobian's pair structure (0: 
 INFO_FIELDS = ("code", "steps", "t", "residual", "cond")
 
 _jit = dict(cache=True, nogil=True, error_model="numpy", fastmath=False)
-# small helpers are inlined into the tracker: no call overhead, and array views that the
-# reference-count pruner can remove
+# the step's helpers are inlined into the tracker (a numba call passes every array as a
+# struct of fields); they carry no signature, so none is compiled on its own
 _inline = dict(_jit, inline="always")
 # the per-path functions run without reference counting: numba's atomic incref/decref of every
 # array passed to a helper or to the homotopy cost more than the arithmetic (2x on the planar IK)
 _hot = dict(_jit, _nrt=False)
 
 
-@numba.njit(types.complex128(types.complex128), **_inline)
+@numba.njit(**_inline)
 def _reciprocal(z):
     """1/z with one real division (numba's complex division is Smith's algorithm: slow here)."""
     r = 1.0 / (z.real * z.real + z.imag * z.imag)
     return complex(z.real * r, -z.imag * r)
 
 
-@numba.njit(types.boolean(types.complex128[:, ::1], types.int64[::1], types.complex128[::1], types.int64), **_inline)
-def lu_factor(A, piv, rdiag, n):
+def _lu_factor(A, piv, rdiag, n):
     """In-place LU with partial pivoting, reciprocal pivots in ``rdiag``; False on a zero pivot."""
     for k in range(n):
         best, p = -1.0, k
@@ -130,9 +129,7 @@ def lu_factor(A, piv, rdiag, n):
     return True
 
 
-@numba.njit(types.void(types.complex128[:, ::1], types.int64[::1], types.complex128[::1], types.complex128[::1],
-                       types.int64), **_inline)
-def lu_solve(LU, piv, rdiag, b, n):
+def _lu_solve(LU, piv, rdiag, b, n):
     for k in range(n):
         p = piv[k]
         if p != k:
@@ -150,11 +147,18 @@ def lu_solve(LU, piv, rdiag, b, n):
 
 
 _C1, _C2, _I1 = types.complex128[::1], types.complex128[:, ::1], types.int64[::1]
+# dense systems (the start solves) call the LU, the small Schur complement inlines it (inlining
+# the dense LU too took 1.6x the compile time, for 3 % on the planar arm)
+lu_factor = numba.njit(types.boolean(_C2, _I1, _C1, types.int64), **_hot)(_lu_factor)
+lu_solve = numba.njit(types.void(_C2, _I1, _C1, _C1, types.int64), **_hot)(_lu_solve)
+_lu_factor_small = numba.njit(**_inline)(_lu_factor)
+_lu_solve_small = numba.njit(**_inline)(_lu_solve)
+
 # the linear-algebra state: Jacobian A, Schur complement R, pivots, reciprocal pivots, scratch
 _LINALG = (_C2, _C2, _I1, _C1, _C1)
 
 
-@numba.njit(types.boolean(_C2, _C2, _I1, _C1, types.int64, types.int64), **_inline)
+@numba.njit(**_inline)
 def factor(A, R, piv, rdiag, n, pairs):
     """Factor the Jacobian A; False when it is singular.
 
@@ -181,10 +185,10 @@ def factor(A, R, piv, rdiag, n, pairs):
         elim, keep = 2 * j + sel, 2 * j + 1 - sel
         for i in range(pairs):
             R[i, j] = A[i, keep] - A[i, elim] * ratio
-    return lu_factor(R, piv, rdiag, pairs)
+    return _lu_factor_small(R, piv, rdiag, pairs)
 
 
-@numba.njit(types.void(*_LINALG, _C1, types.int64, types.int64), **_inline)
+@numba.njit(**_inline)
 def solve(A, R, piv, rdiag, tmp, b, n, pairs):
     """b <- A^{-1} b with the factorisation from ``factor``."""
     if pairs == 0:
@@ -197,7 +201,7 @@ def solve(A, R, piv, rdiag, tmp, b, n, pairs):
         for j in range(pairs):
             acc -= A[i, 2 * j + piv[pairs + j]] * (rdiag[pairs + j] * tmp[pairs + j])
         tmp[i] = acc
-    lu_solve(R, piv, rdiag, tmp, pairs)
+    _lu_solve_small(R, piv, rdiag, tmp, pairs)
     for j in range(pairs):
         sel = piv[pairs + j]
         kept = tmp[j]
@@ -205,7 +209,7 @@ def solve(A, R, piv, rdiag, tmp, b, n, pairs):
         b[2 * j + sel] = rdiag[pairs + j] * tmp[pairs + j] - R[pairs + j, 0] * kept
 
 
-@numba.njit(types.float64(_C1, types.int64), **_inline)
+@numba.njit(**_inline)
 def _norm(v, n):
     """max_i max(|Re v_i|, |Im v_i|): a norm, cheaper than the modulus."""
     m = 0.0
@@ -216,7 +220,7 @@ def _norm(v, n):
     return m
 
 
-@numba.njit(types.boolean(HOMOTOPY_TYPE, _C1, types.float64, _C1, types.int64, _C1, _C1, *_LINALG, _C1), **_inline)
+@numba.njit(**_inline)
 def _velocity(hom, x, t, data, pairs, H, Ht, A, R, piv, rdiag, tmp, out):
     """out = dx/dt = -Hx^{-1} Ht at (x, t), leaving Hx factored in (A, R); False if singular."""
     n = x.shape[0]
@@ -291,8 +295,7 @@ def _refine(hom, x, data, opts, info, H, Ht, A, R, piv, rdiag, tmp, dx, S):
         info[0] = _SUCCESS
 
 
-@numba.njit(types.boolean(HOMOTOPY_TYPE, _C1, types.float64, types.float64, _C1, types.int64, _C1, _C1, *_LINALG,
-                          _C1, _C1, _C1, _C1, _C1), **_inline)
+@numba.njit(**_inline)
 def _rk4(hom, x, t, h, data, pairs, H, Ht, A, R, piv, rdiag, tmp, k1, k2, k3, k4, xp):
     """RK4 for dx/dt = -Hx^{-1} Ht from (t, x), k1 given; the prediction goes to xp."""
     n = x.shape[0]
