@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import shutil
 import socket
 import time
 from importlib import metadata as importlib_metadata
@@ -72,12 +73,18 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
     from tqdm import tqdm
 
     out = Path(out)
+    created = next((p for p in [out, *out.parents][::-1] if not p.exists()), None)  # the top directory we make
     check_writable(out)
     directory = out / study.dataset_name
     if (directory / "metadata.json").exists():
         return directory
     began = time.perf_counter()
-    dask = _connect(scheduler, workers) if scheduler is not None else None  # fails before anything is shown
+    try:
+        dask = _connect(scheduler, workers) if scheduler is not None else None  # fails before anything is shown
+    except InputError:
+        if created is not None:
+            shutil.rmtree(created)  # made by this call and still empty: leave nothing behind
+        raise
     todo = [(kind, k, pts) for kind, k, pts in units(study) if not _chunk_path(directory, kind, k).exists()]
     total = sum(p.shape[0] for _, _, p in todo)
     bar = tqdm(total=total, unit="pt", disable=quiet, desc=study.name, dynamic_ncols=True)
@@ -88,8 +95,8 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
         (directory / "chunks").mkdir(parents=True, exist_ok=True)
         _atomic_write(_chunk_path(directory, kind, k), lambda tmp: np.savez(tmp.open("wb"), **result))
         stats["paths"] += int(result.get("paths", 0))
-        stats["failed"] += int(result["failed1"].sum()) + int(result.get("failed2", np.zeros(1)).sum()) + \
-            int(result.get("failed_f", np.zeros(1)).sum())
+        stats["failed"] += sum(int(result[key].sum()) for key in ("failed1", "failed2", "failed_f", "failed_cells")
+                               if key in result)
         bar.update(result["m1"].shape[0])
         elapsed = max(time.perf_counter() - start_clock, 1e-9)
         bar.set_postfix(paths_per_s=f"{stats['paths'] / elapsed:.3g}", failed=stats["failed"])
@@ -250,9 +257,12 @@ def _reduce(study: Study, directory: Path, seconds: float) -> None:
         "notes": list(study.notes), "volume": V, "samples": int(points.shape[0]),
         "failure_cases": _failure_cases(r1),
         "systems": systems,
-        "paths": int(data["paths"].sum()),
+        "paths": int(data["paths"].sum()) + (int(maps_data["paths"].sum()) if maps_data else 0),
+        # samples, then the map grids (singular configurations on the slice planes fail most)
         "failed_paths": {"robot1": int(data["failed1"].sum()), "robot2_wcap": int(data["failed2"].sum()),
-                         "robot2_wf": int(data["failed_f"].sum()), "targets_retried": int(data["retried"].sum())},
+                         "robot2_wf": int(data["failed_f"].sum()), "targets_retried": int(data["retried"].sum()),
+                         "maps_robot1": int(maps_data["failed1"].sum()) if maps_data else 0,
+                         "maps_robot2": int(maps_data["failed_cells"].sum()) if maps_data else 0},
         "versions": {pkg: _version(pkg) for pkg in ("coopws", "numpy", "numba", "sympy", "scipy", "pandas", "pyarrow")},
         "timings": {"wall_seconds": seconds, "chunk_seconds": chunk_seconds},
         "host": {"hostname": socket.gethostname(), "platform": platform.platform(), "cpus": os.cpu_count()},
@@ -286,12 +296,15 @@ def _maps_table(study: Study, data: dict[str, np.ndarray]) -> pd.DataFrame:
                 "i": np.tile(np.arange(res), res), "j": np.repeat(np.arange(res), res)}
         coords = {c: pts[:, k] for k, c in enumerate("xyz"[: pts.shape[1]])}
         frames.append(pd.DataFrame({**base, **coords, "kind": "W1", "cell": -1, "m1": data["m1"][sl],
-                                    "out1": data["out1"][sl], "m_f": -1, "n_pairs": -1}))
+                                    "out1": data["out1"][sl], "m_f": -1, "n_pairs": -1,
+                                    "failed_paths": data["failed1"][sl]}))
         for j, cell in enumerate(study.map_cells):
             frames.append(pd.DataFrame({**base, **coords, "kind": "wf", "cell": j, "m1": data["m1"][sl],
                                         "out1": data["out1"][sl], "m_f": data["m_f"][sl, j],
-                                        "n_pairs": data["n_pairs"][sl, j], "delta": cell.delta, "a": cell.a,
-                                        "segment": cell.segment, "yaw2": cell.yaw2_deg}))
+                                        "n_pairs": data["n_pairs"][sl, j],
+                                        "failed_paths": data["failed1"][sl] + data["failed_cells"][sl, j],
+                                        "delta": cell.delta, "a": cell.a, "segment": cell.segment,
+                                        "yaw2": cell.yaw2_deg}))
     return pd.concat(frames, ignore_index=True)
 
 

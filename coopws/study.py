@@ -6,12 +6,14 @@ process, a Dask cluster) and a killed run resumes from the units already written
 """
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import math
 import tomllib
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +30,25 @@ _KEYS = {"name", "robot1", "robot2", "yaw2_deg", "box", "samples", "seed", "samp
 _MAP_KEYS = {"resolution", "slices", "cells"}
 _CELL_KEYS = {"delta", "a", "segment", "yaw2_deg"}
 PLANES = ("x=0", "y=0", "z=0")
+# the modules a dataset's content depends on (robot model to tables); the viewer, site and CLI are not
+DATA_MODULES = ("robots", "systems", "codegen", "tracker", "start", "solve", "multiplicity", "postfailure",
+                "measures", "study", "dataset")
+
+
+@cache
+def code_digest(package: Path = Path(__file__).parent) -> str:
+    """A digest of the data modules' code (their syntax trees without docstrings): a dataset made by
+    other numerics gets another name, while edits to comments and docstrings keep it."""
+    h = hashlib.sha256()
+    for name in DATA_MODULES:
+        tree = ast.parse((package / f"{name}.py").read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
+                    and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
+        h.update(ast.dump(tree).encode())
+    return h.hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -78,7 +99,8 @@ class Study:
         data["robot1_model"] = self.r1.digest_fields()
         data["robot2_model"] = self.r2.digest_fields()
         data["coopws"] = __version__
-        data["numerics"] = {"codegen": CODEGEN_VERSION, "start": START_VERSION, "tracker": asdict(TrackerOptions())}
+        data["numerics"] = {"codegen": CODEGEN_VERSION, "start": START_VERSION, "tracker": asdict(TrackerOptions()),
+                            "code": code_digest()}
         return data
 
     @property
@@ -123,8 +145,9 @@ def _int(value, where, minimum) -> int:
 
 
 def fk_bounds(robot: Robot, n: int = 200_000, seed: int = 0) -> np.ndarray:
-    """Bounding box (dim, 2) of the end effector over uniformly sampled joint angles (all of [0, 2π))."""
-    q = np.random.default_rng(seed).uniform(0, 2 * np.pi, (n, robot.n))
+    """Bounding box (dim, 2) of the end effector over joint angles sampled uniformly within the limits."""
+    limits = robot.limits_rad
+    q = np.random.default_rng(seed).uniform(limits[:, 0], limits[:, 1], (n, robot.n))
     ee = robot.fk(q)
     return np.stack([ee.min(axis=0), ee.max(axis=0)], axis=1)
 
@@ -134,7 +157,9 @@ def load_study(path) -> Study:
     if not path.is_file():
         raise InputError("study", str(path), "no such file")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(str(path), None, "not a UTF-8 text file") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(str(path), None, f"not valid TOML: {exc}") from None
     return parse_study(data, str(path))
@@ -218,11 +243,16 @@ def parse_study(data: dict, filename: str = "study") -> Study:
         if key not in _MAP_KEYS:
             raise InputError(where(f"maps.{key}"), maps[key], f"unknown key; allowed: {', '.join(sorted(_MAP_KEYS))}")
     resolution = _int(maps.get("resolution", 101), where("maps.resolution"), 2)
-    slices = tuple(maps.get("slices", [] if r1.planar else list(PLANES)))
+    slices = maps.get("slices", [] if r1.planar else list(PLANES))
+    if not isinstance(slices, list):
+        raise InputError(where("maps.slices"), slices, f"must be a list of planes ({', '.join(PLANES)})")
+    slices = tuple(slices)
     for s in slices:
         if s not in PLANES or r1.planar:
             raise InputError(where("maps.slices"), s, f"slices are {', '.join(PLANES)} (spatial arms only)")
     cells = []
+    if not isinstance(maps.get("cells", []), list):
+        raise InputError(where("maps.cells"), maps["cells"], "must be a list of [[maps.cells]] tables")
     for k, cell in enumerate(maps.get("cells", [])):
         w = where(f"maps.cells[{k + 1}]")
         if not isinstance(cell, dict):
@@ -335,10 +365,14 @@ def compute_map_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarray]:
     solver2 = api.solver_for(ik_system(r2), study.seed)
     m_f = np.zeros((points.shape[0], len(study.map_cells)), dtype=np.int16)
     n_pairs = np.zeros_like(m_f)
+    failed_cells = np.zeros_like(m_f)  # robot 2's failed paths per point and cell
+    paths = ik1.result.paths
     chain1 = r1.chain_points(ik1.counts.q)
     for j, cell in enumerate(study.map_cells):
         pf = decomposed(r1, ik1.counts, r1.segment(cell.segment), cell.delta, cell.a, cell.yaw2_deg, solver2, r2,
                         chain1=chain1)
-        m_f[:, j], n_pairs[:, j] = pf.m_f, pf.n_pairs
+        m_f[:, j], n_pairs[:, j], failed_cells[:, j] = pf.m_f, pf.n_pairs, pf.failed - ik1.counts.failed
+        paths += pf.paths - ik1.counts.weight.size
     return {"m1": ik1.counts.m.astype(np.int16), "out1": ik1.counts.out_of_limits.astype(np.int16),
-            "failed1": ik1.counts.failed.astype(np.int16), "m_f": m_f, "n_pairs": n_pairs}
+            "failed1": ik1.counts.failed.astype(np.int16), "m_f": m_f, "n_pairs": n_pairs,
+            "failed_cells": failed_cells, "paths": np.array(paths)}

@@ -107,8 +107,9 @@ def cmd_measure(args) -> None:
                       omega={"value": float(held["omega"]), "se": float(held["omega_se"]), "lam": args.lam})
     if study.notes:
         record["notes"] = list(study.notes)
-    record.update(samples=meta["samples"], box=study.box, failed_paths=sum(meta["failed_paths"].values()) -
-                  meta["failed_paths"]["targets_retried"])
+    failed = meta["failed_paths"]
+    record.update(samples=meta["samples"], box=study.box,
+                  failed_paths=failed["robot1"] + failed["robot2_wcap"] + failed["robot2_wf"])
     print(json.dumps(record) if args.json else "\n".join(_measure_line(k, v) for k, v in record.items()))
 
 
@@ -149,11 +150,13 @@ def cmd_query(args) -> None:
 
 def _query_text(dataset: str, row, ties, cells) -> str:
     """The optimum, its ties and the Ω grid (rows δ, columns a) as text."""
+    several_yaws = cells["yaw2"].nunique() > 1
+    psi = lambda t: f", ψ {t['yaw2']:g}°" if several_yaws else ""  # noqa: E731
     lines = [f"{dataset}: segment {row['segment']}, λ = {row['lam']:.6g}, count {row['count']}",
              f"  optimum  δ* = {row['delta']:.4g}, a* = {row['a']:.4g}, ψ = {row['yaw2']:g}°: "
              f"Ω = {row['omega']:.4f} ± {row['omega_se']:.4f}",
              f"  tied with it (paired difference < 2 SE): {len(ties)} cell(s): "
-             + ", ".join(f"(δ {t['delta']:.4g}, a {t['a']:.4g})" for _, t in ties.iterrows())]
+             + ", ".join(f"(δ {t['delta']:.4g}, a {t['a']:.4g}{psi(t)})" for _, t in ties.iterrows())]
     for yaw, grid in cells.groupby("yaw2"):
         table = grid.pivot(index="delta", columns="a", values="omega")
         table.index = [f"δ={v:.4g}" for v in table.index]

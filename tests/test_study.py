@@ -1,5 +1,6 @@
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from coopws.dataset import TABLES, load_dataset, precompute
 from coopws.errors import InputError
 from coopws.measures import estimate, optimum_and_ties
 from coopws.robots import load_robot
-from coopws.study import parse_study, sample_points
+from coopws.study import code_digest, fk_bounds, parse_study, sample_points
 
 COOPWS = str(Path(sys.executable).with_name("coopws"))
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,6 +87,9 @@ def test_sobol_rounds_up_and_says_so():
         ({"lam": [0.5, "half"]}, "lam"),
         ({"replicates": 4}, "replicates"),
         ({"robot2": "puma3"}, "robot2"),
+        ({"box": [[-1.4, 2], [-2, 2]]}, "does not contain the workspace"),
+        ({"maps": {"cells": 5}}, "maps.cells"),
+        ({"maps": {"slices": 5}}, "maps.slices"),
     ],
 )
 def test_bad_study_configs_give_one_line_errors(change, needle):
@@ -94,11 +98,36 @@ def test_bad_study_configs_give_one_line_errors(change, needle):
     assert needle in str(err.value) and "\n" not in str(err.value)
 
 
+def test_the_dataset_name_follows_the_numerics_code(tmp_path):
+    """Changed numerics give a dataset another name; a changed docstring or comment does not."""
+    package = Path(__file__).resolve().parent.parent / "coopws"
+    for name in ("docs", "code"):
+        shutil.copytree(package, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+    source = (package / "multiplicity.py").read_text()
+    assert "REAL_TOL = 1e-8" in source
+    (tmp_path / "docs" / "multiplicity.py").write_text(source.replace('"""From endpoints', '"""Edited: from endpoints')
+                                                       .replace("REAL_TOL = 1e-8", "REAL_TOL = 1e-8  # edited"))
+    (tmp_path / "code" / "multiplicity.py").write_text(source.replace("REAL_TOL = 1e-8", "REAL_TOL = 1e-9"))
+    assert code_digest(tmp_path / "docs") == code_digest(package) != code_digest(tmp_path / "code")
+    assert parse_study(SMALL).content()["numerics"]["code"] == code_digest(package)
+
+
+def test_the_workspace_check_respects_joint_limits():
+    """planar2 within ±120° reaches x in [-1.5, 2] only: a box from x = -1.6 contains its workspace."""
+    study = parse_study({**SMALL, "box": [[-1.6, 2], [-2, 2]]})
+    assert study.box == ((-1.6, 2.0), (-2.0, 2.0))
+    lo, hi = fk_bounds(load_robot("planar2"))[0]
+    assert -1.51 < lo < -1.49 and hi > 1.999
+
+
 def test_precompute_cli_bad_input(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("name = [\n")
     proc = subprocess.run([COOPWS, "precompute", str(bad)], capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "bad.toml" in proc.stderr
+    bad.write_bytes(b"name = \"caf\xe9\"\n")  # Latin-1, not UTF-8
+    proc = subprocess.run([COOPWS, "precompute", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "UTF-8" in proc.stderr
     good = tmp_path / "good.toml"
     good.write_text(_toml(SMALL))
     blocker = tmp_path / "file"
@@ -109,7 +138,7 @@ def test_precompute_cli_bad_input(tmp_path):
     proc = subprocess.run([COOPWS, "precompute", str(good), "--out", str(out), "--scheduler", "tcp://127.0.0.1:9"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "--scheduler" in proc.stderr and proc.stderr.count("\n") == 1
-    assert list(out.iterdir()) == []  # nothing half-written
+    assert not out.exists()  # nothing half-written, not even the directory
 
 
 def test_measures_and_ties_are_consistent():
@@ -158,6 +187,11 @@ def test_query_answers_from_dataset(tmp_path):
     assert f"δ* = {record['delta']:.4g}, a* = {record['a']:.4g}" in text and f"Ω = {record['omega']:.4f}" in text
     assert len([line for line in text.splitlines() if line.startswith("δ=")]) == 3  # the 3 x 3 grid
     meta, tables = load_dataset(directory)
+    maps, failed = tables["maps"], meta["failed_paths"]
+    assert failed["maps_robot1"] == maps.loc[maps["kind"] == "W1", "failed_paths"].sum()
+    per_cell = maps[maps["kind"] == "wf"].groupby("cell")["failed_paths"].sum()
+    assert (per_cell >= failed["maps_robot1"]).all() and per_cell.sum() == \
+        len(per_cell) * failed["maps_robot1"] + failed["maps_robot2"]
     opt = tables["optimum"]
     row = opt[(opt["count"] == "held") & (opt["segment"] == "2") & np.isclose(opt["lam"], 1 / 3)].iloc[0]
     assert (record["delta"], record["a"], record["omega"]) == (row["delta"], row["a"], row["omega"])
