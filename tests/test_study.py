@@ -243,20 +243,31 @@ def test_puma_W1_matches_the_jacobian_integral():
 
 
 PAPER_TABLE2_WF = {(0.276, 0.076): 4.424, (0.276, 0.406): 7.946, (0.276, 0.736): 9.927,
-                   (1.606, 0.076): 6.241, (1.606, 0.406): 5.622, (1.606, 0.736): 4.718}
+                   (1.606, 0.076): 6.241, (1.606, 0.406): 5.622, (1.606, 0.736): 4.718,
+                   (2.936, 0.076): 2.119, (2.936, 0.406): 2.829, (2.936, 0.736): 3.635}
+# ours at N = 10^6 (precompute/science/table2.toml, precompute/README.md) for the rows that differ
+OURS_TABLE2_WF_1E6 = {(2.936, 0.076): (1.971, 0.0056), (2.936, 0.406): (2.663, 0.0075), (2.936, 0.736): (3.427, 0.0093)}
 
 
 @pytest.mark.slow
-def test_table2_rows_at_delta_0276_and_1606(tmp_path):
-    """|Wf| (held count, ψ = 180°) against the paper's 10^4-sample values (their SE ≈ 0.06-0.12)."""
+def test_table2_all_nine_rows(tmp_path):
+    """|Wf| (held count, ψ = 180°) against the paper's 10^4-sample values (their SE ≈ 0.06-0.12).
+
+    δ = 0.276 and 1.606 agree with the paper. δ = 2.936 does not: there we check our own 10^6-sample
+    values and that the deficit against the paper (2-3 of its SE, README) is still there."""
     config = {**SMALL, "name": "table2", "samples": 100_000, "seed": 5, "chunk_size": 50_000,
-              "delta": [0.276, 1.606], "a": [0.076, 0.406, 0.736], "segments": ["2"], "lam": ["1/3"],
+              "delta": [0.276, 1.606, 2.936], "a": [0.076, 0.406, 0.736], "segments": ["2"], "lam": ["1/3"],
               "maps": {"resolution": 2}}
     _, tables = load_dataset(precompute(parse_study(config), tmp_path, quiet=True))
     wf = tables["wf"]
     for (delta, a), paper in PAPER_TABLE2_WF.items():
         row = wf[np.isclose(wf["delta"], delta) & np.isclose(wf["a"], a)].iloc[0]
         paper_se = row["wf_se"] * np.sqrt(100_000 / 10_000)
+        if (delta, a) in OURS_TABLE2_WF_1E6:
+            ours, ours_se = OURS_TABLE2_WF_1E6[delta, a]
+            assert abs(row["wf"] - ours) < 3 * np.hypot(ours_se, row["wf_se"]), (delta, a, row["wf"], ours)
+            assert paper - row["wf"] > 1.5 * paper_se, (delta, a, row["wf"], paper)
+            continue
         assert abs(row["wf"] - paper) < 3 * np.hypot(paper_se, row["wf_se"]), (delta, a, row["wf"], paper)
         assert abs(row["wf"] / paper - 1) < 0.03
 
