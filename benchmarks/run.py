@@ -53,24 +53,28 @@ def first_run_compile() -> float:
 
 
 def study_run(config: Path, label: str) -> dict:
-    """End-to-end `coopws precompute` in a child (cold output directory, warm kernel cache)."""
-    with tempfile.TemporaryDirectory() as out:
+    """`coopws precompute` end to end in a child process: interpreter start, imports and the start
+    solves included (a fresh start-solve cache), with a warm kernel cache and a cold output directory."""
+    from coopws.codegen import cache_dir
+
+    with tempfile.TemporaryDirectory() as out, tempfile.TemporaryDirectory() as cache:
+        os.symlink(cache_dir() / "kernels", Path(cache) / "kernels")
         # VmHWM, not ru_maxrss: a forked child inherits its parent's ru_maxrss on Linux
         code = textwrap.dedent(f"""
-            import re, sys, time
+            import re, sys
             from coopws.cli import main
-            t = time.perf_counter()
             rc = main(["precompute", {str(config)!r}, "--out", {out!r}, "--quiet"])
-            print("SECONDS", time.perf_counter() - t)
             status = open("/proc/self/status").read()
             print("MAXRSS", re.search(r"VmHWM:\\s+(\\d+)", status).group(1))
             sys.exit(rc)
         """)
-        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-        values = dict(line.split() for line in proc.stdout.splitlines() if line.startswith(("SECONDS", "MAXRSS")))
-        meta_path = next(Path(out).glob("*/metadata.json"))
-        meta = json.loads(meta_path.read_text())
-    return {"study": label, "seconds": float(values["SECONDS"]), "peak_mb": int(values["MAXRSS"]) / 1024,
+        began = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                              env={**os.environ, "COOPWS_CACHE": cache})
+        seconds = time.perf_counter() - began
+        values = dict(line.split() for line in proc.stdout.splitlines() if line.startswith("MAXRSS"))
+        meta = json.loads(next(Path(out).glob("*/metadata.json")).read_text())
+    return {"study": label, "seconds": seconds, "peak_mb": int(values["MAXRSS"]) / 1024,
             "paths": meta["paths"], "samples": meta["samples"]}
 
 
