@@ -193,20 +193,14 @@ def _solve_decomposed(args, robot, robot2, points, delta, a, segment) -> None:
     res = api.solve_post_failure(robot, points, delta, a, segment, robot2, args.yaw2, "decomposed", args.seed,
                                  solve_all_real=True)
     ik1, ik2 = res.ik1, res.ik2
-    rows = np.cumsum(res.solved.ravel()).reshape(res.solved.shape) - 1
     for t, point in enumerate(points):
-        robot1_list, pairs = [], []
-        for s in np.flatnonzero(ik1.real[t]):
-            reps1 = all_representatives(ik1.q[t, s], robot)
-            robot1_list += [{"joints_deg": _degrees(q1), "within_limits": in1, "held": bool(in1 and res.m2[t, s] >= 1),
-                             "max_imag": float(ik1.max_imag[t, s])} for q1, in1 in reps1]
-            if not res.solved[t, s]:
-                continue
-            r = rows[t, s]
-            for s2 in np.flatnonzero(ik2.real[r]):
-                pairs += [{"joints_deg": _degrees(q1), "joints2_deg": _degrees(q2), "grasp_point": res.grasp[t, s].tolist(),
-                           "within_limits": bool(in1 and in2), "max_imag": float(max(ik1.max_imag[t, s], ik2.max_imag[r, s2]))}
-                          for q1, in1 in reps1 for q2, in2 in all_representatives(ik2.q[r, s2], robot2)]
+        robot1_list = [{"joints_deg": _degrees(q1), "within_limits": in1, "held": bool(in1 and res.m2[t, s] >= 1),
+                        "max_imag": float(ik1.max_imag[t, s])}
+                       for s in np.flatnonzero(ik1.real[t]) for q1, in1 in all_representatives(ik1.q[t, s], robot)]
+        pairs = [{"joints_deg": _degrees(p.q1), "joints2_deg": _degrees(p.q2), "grasp_point": res.grasp[t, p.s].tolist(),
+                  "within_limits": bool(p.in1 and p.in2),
+                  "max_imag": float(max(ik1.max_imag[t, p.s], ik2.max_imag[p.r, p.s2]))}
+                 for p in res.pairs(t, robot, robot2)]
         paths = int(ik1.q.shape[1]) + int(np.count_nonzero(res.solved[t])) * (ik2.q.shape[1] if ik2 else 0)
         _emit({"method": "decomposed", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
                "n_pairs": int(res.n_pairs[t]), "paths": paths, "failed_paths": int(res.failed[t]),

@@ -8,11 +8,14 @@ grasp point) and through the coupled system of the paper.
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
-from .multiplicity import (IKCounts, configuration_weight, first_representative, ik_counts, is_real, joint_angles,
+from .multiplicity import (IKCounts, all_representatives, configuration_weight, first_representative, ik_counts, is_real, joint_angles,
                            max_imag)
 from .robots import Robot, Segment
 from .solve import SolveResult, Solver
@@ -56,6 +59,31 @@ class PostFailureCounts:
     solved: np.ndarray  # (T, S1) bool: robot 2 was solved at this grasp point
     ik1: IKCounts  # robot 1's solutions at Q
     ik2: IKCounts | None  # robot 2's solutions at the solved grasp points (flattened, in ``solved`` order)
+
+    @cached_property
+    def ik2_row(self) -> np.ndarray:
+        """(T, S1): the row of ``ik2`` that holds robot 2's solutions at each solved grasp point."""
+        return np.cumsum(self.solved.ravel()).reshape(self.solved.shape) - 1
+
+    def pairs(self, t: int, robot1: Robot, robot2: Robot) -> Iterator[Pair]:
+        """Every (robot 1, robot 2) configuration pair at target t: the real robot-1 solutions robot 2
+        was solved for, times robot 2's real solutions there, one per joint-limit representative."""
+        for s in np.flatnonzero(self.ik1.real[t] & self.solved[t]):
+            r = self.ik2_row[t, s]
+            for s2 in np.flatnonzero(self.ik2.real[r]):
+                for q1, in1 in all_representatives(self.ik1.q[t, s], robot1):
+                    for q2, in2 in all_representatives(self.ik2.q[r, s2], robot2):
+                        yield Pair(s, r, s2, q1, in1, q2, in2)
+
+
+class Pair(NamedTuple):
+    s: int  # robot 1's solution (its grasp point) at the target
+    r: int  # the row of ``ik2``
+    s2: int  # robot 2's solution in that row
+    q1: np.ndarray  # radians
+    in1: bool
+    q2: np.ndarray
+    in2: bool
 
 
 def decomposed(robot1: Robot, ik1: IKCounts, segment: Segment, delta: float, a: float, yaw2_deg: float,

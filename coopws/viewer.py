@@ -126,17 +126,8 @@ def solve_at(robot1: Robot, point, case=None, robot2: Robot | None = None, yaw2_
     res = api.solve_post_failure(robot1, pts, delta, a, seg.label, robot2, yaw2_deg, "decomposed", seed,
                                  solve_all_real=True)
     ik1 = res.ik1
-    # robot 2's solutions are stored flattened in the order of ``solved``
-    rows = np.cumsum(res.solved.ravel()).reshape(res.solved.shape) - 1
-    configs = []
-    for s in np.flatnonzero(ik1.real[0]):
-        if not res.solved[0, s]:
-            continue
-        r = rows[0, s]
-        configs += [Configuration(q1, in1, q2, in2, res.grasp[0, s], int(res.m2[0, s]))
-                    for s2 in np.flatnonzero(res.ik2.real[r])
-                    for q1, in1 in all_representatives(ik1.q[0, s], robot1)
-                    for q2, in2 in all_representatives(res.ik2.q[r, s2], robot2)]
+    configs = [Configuration(p.q1, p.in1, p.q2, p.in2, res.grasp[0, p.s], int(res.m2[0, p.s]))
+               for p in res.pairs(0, robot1, robot2)]
     return PointSolution(pts[0], case, configs, int(ik1.m[0]), int(ik1.n_real[0]), int(res.failed[0]),
                          int(res.m_f[0]), int(res.n_pairs[0]), time.perf_counter() - start)
 
