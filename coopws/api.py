@@ -17,8 +17,9 @@ import numpy as np
 from .errors import InputError
 from .multiplicity import IKCounts, ik_counts
 from .postfailure import CoupledCounts, PostFailureCounts, coupled, decomposed
-from .robots import Robot, load_robot
-from .solve import SolveResult, Solver
+from .robot_files import load_robot
+from .robots import Robot
+from .solve import Solver, SolveResult
 from .systems import PolynomialSystem, coupled_system, ik_system
 
 __all__ = ["load_robot", "ik_system", "coupled_system", "solver_for", "solve_points", "solve_post_failure",

@@ -148,11 +148,11 @@ def _degrees(q) -> list[float]:
 
 
 def cmd_robots(args) -> None:
-    from .robots import builtin_names, load_robot
+    from .robot_files import builtin_names, load_robot
 
     for name in builtin_names():
         robot = load_robot(name)
-        print(f"{name}\t{robot.n} joints, {robot.convention} DH, {'planar' if robot.planar else 'spatial'}\t{robot.source}")
+        print(f"{name}\t{robot.n} joints, {robot.kind}, {'planar' if robot.planar else 'spatial'}\t{robot.source}")
 
 
 def cmd_solve(args) -> None:

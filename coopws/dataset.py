@@ -23,7 +23,14 @@ import pandas as pd
 from . import __version__
 from .errors import InputError
 from .measures import convergence, estimate, omega_values, optimum_and_ties, wcap_values
-from .study import Study, compute_map_unit, compute_samples_unit, map_grids, sample_points
+from .robot_files import robot_to_dict
+from .study import (
+    Study,
+    compute_map_unit,
+    compute_samples_unit,
+    map_grids,
+    sample_points,
+)
 
 COUNTS = {"held": "m_f", "pairs": "n_pairs"}
 TABLES = ("samples", "wcap", "wf", "omega", "optimum", "maps", "convergence")
@@ -256,6 +263,7 @@ def _reduce(study: Study, directory: Path, seconds: float) -> None:
         "study": study.name, "dataset": study.dataset_name, "digest": study.digest, "config": study.content(),
         "notes": list(study.notes), "volume": V, "samples": int(points.shape[0]),
         "failure_cases": _failure_cases(r1),
+        "robots": {"robot1": robot_to_dict(study.r1), "robot2": robot_to_dict(study.r2)},
         "systems": systems,
         "paths": int(data["paths"].sum()) + (int(maps_data["paths"].sum()) if maps_data else 0),
         # samples, then the map grids (singular configurations on the slice planes fail most)

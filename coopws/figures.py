@@ -215,17 +215,17 @@ def arm_3d(robot, configs: list[np.ndarray], title: str) -> go.Figure:
     seg_colours = ["#e63946", "#2a9d8f", "#f4a261", "#264653", "#6a4c93"]
     segments = robot.segments()
     for c, q in enumerate(configs):
-        chain, ee = robot.chain_points(q)
-        pts = np.vstack([chain, ee[None]])
+        pts = robot.polyline(q)
+        frames = robot.body_frames(q)
         if pts.shape[1] == 2:
             pts = np.hstack([pts, np.zeros((pts.shape[0], 1))])
         deg = ", ".join(f"{v:.0f}°" for v in np.degrees(q))
         fig.add_trace(go.Scatter3d(x=pts[:, 0], y=pts[:, 1], z=pts[:, 2], mode="markers+lines", name=f"q = ({deg})",
                                    legendgroup=f"c{c}", line=dict(color="#999", width=3), marker=dict(size=4, color="#333"),
-                                   text=[f"A{k + 1}" for k in range(chain.shape[0])] + ["end effector"],
+                                   text=["root"] + [f"vertex {k}" for k in range(1, pts.shape[0] - 1)] + ["task point"],
                                    hovertemplate="%{text}: (%{x:.4f}, %{y:.4f}, %{z:.4f})<extra></extra>"))
         for s, seg in enumerate(segments):
-            a, b = pts[seg.start], pts[-1] if seg.end < 0 else pts[seg.end]
+            a, b = (np.append(robot.grasp_point(seg, t, frames), [0.0] * (3 - robot.dim)) for t in (0.0, 1.0))
             fig.add_trace(go.Scatter3d(x=[a[0], b[0]], y=[a[1], b[1]], z=[a[2], b[2]], mode="lines",
                                        line=dict(color=seg_colours[s % len(seg_colours)], width=9),
                                        name=f"segment {seg.label} (length {seg.length:.4g})", legendgroup=f"s{s}",

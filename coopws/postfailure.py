@@ -15,10 +15,18 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .multiplicity import (IKCounts, all_representatives, configuration_weight, first_representative, ik_counts, is_real, joint_angles,
-                           max_imag)
+from .multiplicity import (
+    IKCounts,
+    all_representatives,
+    configuration_weight,
+    first_representative,
+    ik_counts,
+    is_real,
+    joint_angles,
+    max_imag,
+)
 from .robots import Robot, Segment
-from .solve import SolveResult, Solver
+from .solve import Solver, SolveResult
 from .tracker import ReturnCode
 
 SAME_CONFIGURATION_TOL = 1e-6
@@ -44,8 +52,7 @@ def from_robot2_frame(points: np.ndarray, delta: float, yaw2_deg: float) -> np.n
 
 
 def grasp_points(robot1: Robot, segment: Segment, q1: np.ndarray, a: float) -> np.ndarray:
-    chain, ee = robot1.chain_points(q1)
-    return robot1.grasp_point(segment, np.float64(a), chain, ee)
+    return robot1.grasp_point(segment, a, robot1.body_frames(q1))
 
 
 @dataclass
@@ -88,15 +95,15 @@ class Pair(NamedTuple):
 
 def decomposed(robot1: Robot, ik1: IKCounts, segment: Segment, delta: float, a: float, yaw2_deg: float,
                solver2: Solver, robot2: Robot, solve_mask: np.ndarray | None = None,
-               chain1: tuple[np.ndarray, np.ndarray] | None = None) -> PostFailureCounts:
+               frames1: np.ndarray | None = None) -> PostFailureCounts:
     """m_f and n_pairs from robot-1 solutions ``ik1`` (reused across every δ, a, segment).
 
     Robot 2 is solved at the grasp points of ``solve_mask`` (default: the in-limit robot-1
-    solutions, all that the counts need). ``chain1``: robot 1's chain points and end effector
-    at ``ik1.q``, when the caller already has them (a study reuses them for every cell).
+    solutions, all that the counts need). ``frames1``: robot 1's body frames at ``ik1.q``, when
+    the caller already has them (a study reuses them for every cell).
     """
-    chain, ee = chain1 if chain1 is not None else robot1.chain_points(ik1.q)
-    grasp = robot1.grasp_point(segment, np.float64(a), chain, ee)
+    frames = frames1 if frames1 is not None else robot1.body_frames(ik1.q)
+    grasp = robot1.grasp_point(segment, a, frames)
     solved = (ik1.weight > 0) if solve_mask is None else solve_mask
     if robot1.holds_nothing(segment, a):
         solved = np.zeros_like(solved)
@@ -116,10 +123,10 @@ class CellCounts:
 
 def decomposed_cells(robot1: Robot, ik1: IKCounts, cells: list[tuple[Segment, float]], delta: float,
                      yaw2_deg: float, solver2: Solver, robot2: Robot,
-                     chain1: tuple[np.ndarray, np.ndarray] | None = None) -> CellCounts:
+                     frames1: np.ndarray | None = None) -> CellCounts:
     """``decomposed`` for many (segment, a) cells at one δ and ψ, with one robot-2 solve for all."""
-    chain, ee = chain1 if chain1 is not None else robot1.chain_points(ik1.q)
-    grasp = np.stack([robot1.grasp_point(segment, np.float64(a), chain, ee) for segment, a in cells])
+    frames = frames1 if frames1 is not None else robot1.body_frames(ik1.q)
+    grasp = np.stack([robot1.grasp_point(segment, a, frames) for segment, a in cells])
     held = ik1.weight > 0
     solved = np.stack([held & (not robot1.holds_nothing(segment, a)) for segment, a in cells])
     m2, failed2, paths, _ = _robot2_at_grasps(grasp, solved, delta, yaw2_deg, solver2, robot2)

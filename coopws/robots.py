@@ -1,69 +1,69 @@
-"""Robot models: revolute DH arms read from TOML, forward kinematics, chain points, grasp segments.
+"""Robot models: serial chains of fixed transforms and revolute axes, their kinematics and grasp segments.
 
-One transform builder serves numpy (batched numbers) and sympy (symbols c_j, s_j), so the
-polynomial systems and the numeric forward kinematics cannot drift apart.
+A chain is ``base · R_1(θ_1) · E_1,1 · E_1,2 ⋯ R_2(θ_2) ⋯ R_n(θ_n) · E_n,1 ⋯`` then ``tip_point``:
+``base`` takes the root frame to joint 1's frame, R_k(θ) = I + s·K + (1 − c)·K² rotates about joint
+k's unit axis (K its cross-product matrix; polynomial in c = cos θ, s = sin θ), and body k carries the
+fixed transforms E_k,j whose origins are the chain's vertices on that body (held and fixed joints,
+the next joint's frame, the tip link). A DH row and a URDF joint are two ways to write a link; both
+are read in ``robot_files``. One transform builder serves numpy (batched numbers) and sympy
+(symbols c_j, s_j), so the polynomial systems and the numeric kinematics cannot drift apart.
 """
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
 from .errors import InputError
 
-CONVENTIONS = ("standard", "modified")
-_TOP_KEYS = {"name", "convention", "planar", "source", "joints", "tool"}
-_JOINT_KEYS = {"alpha_deg", "a", "d", "offset_deg", "min_deg", "max_deg"}
-_JOINT_REQUIRED = ("alpha_deg", "a", "d", "min_deg", "max_deg")
-_TOOL_KEYS = {"alpha_deg", "a", "d", "theta_deg"}
+Vec3 = tuple[float, float, float]
+Mat4 = tuple[tuple[float, ...], ...]
+# A fixed rotation entry this close to 0 or ±1 is taken as exact (URDF files round π/2 to 7 digits).
+SNAP_TOL = 1e-7
+MIN_CHORD = 1e-9  # metres: shorter grasp chords are dropped
 
 
 @dataclass(frozen=True)
 class Joint:
-    alpha_deg: float
-    a: float
-    d: float
+    """A revolute study joint: its axis in its own frame, then the fixed transforms of its body."""
+
+    name: str
+    axis: Vec3
     min_deg: float
     max_deg: float
     offset_deg: float = 0.0
-
-
-@dataclass(frozen=True)
-class Tool:
-    alpha_deg: float
-    a: float
-    d: float
-    theta_deg: float = 0.0
+    continuous: bool = False  # no limits: one configuration per solution
+    after: tuple[Mat4, ...] = ()  # body k's fixed transforms, in order, from the rotated joint frame
+    body_frame: Mat4 | None = None  # the frame declared segments are written in (None: the rotated joint frame)
 
 
 @dataclass(frozen=True)
 class Segment:
-    """A straight grasp chord on body ``body`` (1-based), from chain point ``start`` to ``end``.
-
-    ``label`` is the joint number as text, or ``"tool"`` for the tool segment; ``end`` is
-    the chain-point index, or -1 for the end effector.
-    """
+    """A straight grasp chord on body ``body`` (1-based): ``start``/``end`` in that body's rotated joint frame."""
 
     label: str
     body: int
-    start: int
-    end: int
-    length: float
+    start: Vec3
+    end: Vec3
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.subtract(self.end, self.start)))
 
 
 @dataclass(frozen=True)
 class Robot:
     name: str
-    convention: str
     planar: bool
+    base: Mat4
     joints: tuple[Joint, ...]
-    tool: Tool | None = None
+    tip_point: Vec3 = (0.0, 0.0, 0.0)
+    declared_segments: tuple[Segment, ...] | None = None
     source: str = ""
+    kind: str = ""  # how the file wrote it ("standard DH", "modified DH", "URDF ur5.urdf")
+    held: tuple[tuple[str, float], ...] = ()  # joints on the path held rigid, with their values (degrees or metres)
 
     @property
     def n(self) -> int:
@@ -75,78 +75,112 @@ class Robot:
 
     @property
     def limits_rad(self) -> np.ndarray:
-        return np.radians([[j.min_deg, j.max_deg] for j in self.joints])
+        # a continuous joint: [-π, π) holds exactly one representative of every angle
+        return np.array([[-math.pi, math.nextafter(math.pi, 0.0)] if j.continuous else np.radians([j.min_deg, j.max_deg])
+                         for j in self.joints], dtype=float)
 
     @property
     def offsets_rad(self) -> np.ndarray:
         return np.radians([j.offset_deg for j in self.joints])
 
     def digest_fields(self) -> dict:
-        """Everything that determines the kinematics (not the name or provenance)."""
-        return {
-            "convention": self.convention,
-            "planar": self.planar,
-            "joints": [vars(j) for j in self.joints],
-            "tool": vars(self.tool) if self.tool else None,
-        }
+        """Everything that determines the kinematics and the grasps (not the name or provenance)."""
+        return {"planar": self.planar, "base": self.base, "tip_point": self.tip_point,
+                "joints": [{"axis": j.axis, "min_deg": j.min_deg, "max_deg": j.max_deg, "offset_deg": j.offset_deg,
+                            "continuous": j.continuous, "after": j.after} for j in self.joints],
+                "segments": [[s.label, s.body, s.start, s.end] for s in self.segments()]}
+
+    def joint_table(self) -> list[dict]:
+        """Per study joint: name, axis and origin in the base frame at q = 0, limits, offset."""
+        zero = np.zeros(self.n)
+        rows = []
+        for k, j in enumerate(self.joints, start=1):
+            point, axis = self.joint_axis(k, zero)
+            limits = "continuous" if j.continuous else f"[{j.min_deg:g}, {j.max_deg:g}]"
+            rows.append({"joint": k, "name": j.name, "axis": [float(v) for v in axis], "origin": [float(v) for v in point],
+                         "limits_deg": limits, "offset_deg": j.offset_deg})
+        return rows
 
     # ---- kinematics shared by numpy and sympy -------------------------------------------
-    def frames_cs(self, c, s, lib):
-        """Cumulative frames (as 4x4 nested lists) for cos/sin of every θ_j.
+    def frames_cs(self, c, s):
+        """Rotated joint frames 1..n and the tip frame (4x4 nested lists) for cos/sin of every θ_j,
+        and the vertices after each rotation (origins of a body's fixed transforms) as (body, point) pairs."""
+        current, rotated, vertices = _as_lists(self.base), [], []
+        for k, (joint, cj, sj) in enumerate(zip(self.joints, c, s), start=1):
+            current = _matmul(current, _rotation(joint.axis, cj, sj))
+            rotated.append(current)
+            for transform in joint.after:
+                current = _matmul(current, _as_lists(transform))
+                vertices.append((k, _origin(current)))
+        return rotated, current, vertices
 
-        Returns the list of frames 1..n and the tool frame (or None).
-        """
-        frames, current = [], _identity()
-        for joint, cj, sj in zip(self.joints, c, s):
-            current = _matmul(current, _row(self.convention, joint.alpha_deg, joint.a, joint.d, cj, sj, lib))
-            frames.append(current)
-        tool_frame = None
-        if self.tool is not None:
-            ct, st = lib.cos_deg(self.tool.theta_deg), lib.sin_deg(self.tool.theta_deg)
-            tool_frame = _matmul(current, _row(self.convention, self.tool.alpha_deg, self.tool.a, self.tool.d, ct, st, lib))
-        return frames, tool_frame
+    def task_point_cs(self, c, s):
+        _, tip, _ = self.frames_cs(c, s)
+        return _apply(tip, self.tip_point)
 
-    def points_cs(self, c, s, lib):
-        """Chain points A_1..A_{n+1} and the end effector, each as a 3-list of coordinates."""
-        frames, tool_frame = self.frames_cs(c, s, lib)
-        zero = lib.zero
-        base_origin = [zero, zero, zero]
-        if self.convention == "standard":
-            chain = [base_origin] + [_origin(f) for f in frames]
-        else:
-            chain = [_origin_back(f, lib.const(j.d)) for f, j in zip(frames, self.joints)]
-            chain.append(_origin_back(tool_frame, lib.const(self.tool.d)) if tool_frame is not None else _origin(frames[-1]))
-        end_effector = _origin(tool_frame if tool_frame is not None else frames[-1])
-        return chain, end_effector
+    def grasp_cs(self, segment: Segment, a, c, s):
+        """P(a) = start + a·(end − start) on ``segment``, in base coordinates, for cos/sin of θ."""
+        rotated, _, _ = self.frames_cs(c, s)
+        frame = rotated[segment.body - 1]
+        p0, p1 = _apply(frame, segment.start), _apply(frame, segment.end)
+        return [u + a * (v - u) for u, v in zip(p0, p1)]
 
     # ---- numeric ------------------------------------------------------------------------
-    def chain_points(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """Chain points (..., n+1, dim) and end effector (..., dim) at joint angles q (radians)."""
-        q = np.asarray(q, dtype=float)
-        theta = q + self.offsets_rad
-        c, s = np.cos(theta), np.sin(theta)
-        chain, ee = self.points_cs([c[..., j] for j in range(self.n)], [s[..., j] for j in range(self.n)], _NUMPY)
-        shape = q.shape[:-1]
-        chain_arr = np.stack([np.stack([np.broadcast_to(v, shape) for v in p], -1) for p in chain], -2)
-        ee_arr = np.stack([np.broadcast_to(v, shape) for v in ee], -1)
-        return chain_arr[..., : self.dim], ee_arr[..., : self.dim]
+    def _cs(self, q):
+        theta = np.asarray(q, dtype=float) + self.offsets_rad
+        return [np.cos(theta[..., j]) for j in range(self.n)], [np.sin(theta[..., j]) for j in range(self.n)]
+
+    def body_frames(self, q) -> np.ndarray:
+        """(..., n, 3, 4): the rotated frame [R | o] of every body at joint angles q (radians)."""
+        rotated, _, _ = self.frames_cs(*self._cs(q))
+        shape = np.shape(q)[:-1]
+        return np.stack([np.stack([np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in row], -1)
+                                   for row in frame[:3]], -2) for frame in rotated], -3)
 
     def fk(self, q) -> np.ndarray:
-        return self.chain_points(q)[1]
+        """The task point (..., dim) at joint angles q (radians)."""
+        ee = self.task_point_cs(*self._cs(q))
+        shape = np.shape(q)[:-1]
+        return np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in ee[: self.dim]], -1)
+
+    def polyline(self, q) -> np.ndarray:
+        """(..., V, dim): the root origin, joint 1's origin, every vertex, and the task point: the arm's drawing."""
+        c, s = self._cs(q)
+        _, tip, vertices = self.frames_cs(c, s)
+        points = [[0.0, 0.0, 0.0], _origin(_as_lists(self.base))] + [p for _, p in vertices] + [_apply(tip, self.tip_point)]
+        shape = np.shape(q)[:-1]
+        return np.stack([np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in p[: self.dim]], -1)
+                         for p in points], -2)
+
+    def joint_points(self, q) -> np.ndarray:
+        """(..., n, dim): the origin of every study joint (a point on its axis)."""
+        return self.body_frames(q)[..., : self.dim, 3]
+
+    def joint_axis(self, k: int, q) -> tuple[np.ndarray, np.ndarray]:
+        """A point on joint k's axis and its unit direction, in base coordinates, at q."""
+        frame = self.body_frames(np.asarray(q, dtype=float))[k - 1]
+        return frame[:, 3], frame[:, :3] @ np.asarray(self.joints[k - 1].axis)
+
+    def grasp_point(self, segment: Segment, a, frames: np.ndarray) -> np.ndarray:
+        """P(a) (..., dim) from body frames (..., n, 3, 4) and a (scalar or broadcastable to ...)."""
+        frame = frames[..., segment.body - 1, :, :]
+        local = np.asarray(segment.start) + np.asarray(a, dtype=float)[..., None] * np.subtract(segment.end, segment.start)
+        return (np.einsum("...ij,...j->...i", frame[..., :3], local) + frame[..., 3])[..., : self.dim]
+
+    def task_jacobian(self, q) -> np.ndarray:
+        """(dim, n) dP/dq at one configuration: axis_k × (P − o_k)."""
+        frames = self.body_frames(np.asarray(q, dtype=float))
+        p = np.zeros(3)
+        p[: self.dim] = self.fk(q)
+        cols = [np.cross(frames[k, :, :3] @ np.asarray(j.axis), p - frames[k, :, 3]) for k, j in enumerate(self.joints)]
+        return np.stack(cols, axis=1)[: self.dim]
 
     @cache  # noqa: B019 (robots are immutable and few)
     def segments(self) -> tuple[Segment, ...]:
-        """Non-zero grasp segments: k = A_k -> A_{k+1} on body k, and the tool segment on body n."""
-        chain, ee = self.chain_points(np.zeros(self.n))
-        out = []
-        for k in range(1, self.n + 1):
-            length = float(np.linalg.norm(chain[k] - chain[k - 1]))
-            if length > 1e-12:
-                out.append(Segment(str(k), k, k - 1, k, length))
-        tool_length = float(np.linalg.norm(ee - chain[self.n]))
-        if tool_length > 1e-12:
-            out.append(Segment("tool", self.n, self.n, -1, tool_length))
-        return tuple(out)
+        """The grasp chords: declared ones, or the chords of the polyline through the vertices of each body."""
+        if self.declared_segments is not None:
+            return self.declared_segments
+        return derived_segments(self)
 
     def segment(self, label) -> Segment:
         label = str(label)
@@ -158,49 +192,55 @@ class Robot:
             raise InputError("segment", label, f"joint {label} of {self.name} has no graspable segment (zero length); graspable: {valid}")
         raise InputError("segment", label, f"no such segment on {self.name}; graspable: {valid}")
 
-    def joint_axis(self, k: int, q) -> tuple[np.ndarray, np.ndarray]:
-        """A point on joint k's axis (A_k) and its unit direction, in base coordinates, at q."""
-        theta = np.asarray(q, dtype=float) + self.offsets_rad
-        frames, _ = self.frames_cs(list(np.cos(theta)), list(np.sin(theta)), _NUMPY)
-        frame = frames[k - 1] if self.convention == "modified" else (frames[k - 2] if k > 1 else _identity())
-        chain, _ = self.points_cs(list(np.cos(theta)), list(np.sin(theta)), _NUMPY)
-        return np.array(chain[k - 1], dtype=float), np.array([frame[i][2] for i in range(3)], dtype=float)
-
-    def grasp_point(self, segment: Segment, a, chain, ee):
-        """P(a) = start + a (end - start) from chain points (..., n+1, dim) and end effector."""
-        start = chain[..., segment.start, :]
-        end = ee if segment.end < 0 else chain[..., segment.end, :]
-        return start + np.asarray(a)[..., None] * (end - start)
-
     @cache  # noqa: B019
     def holds_nothing(self, segment: Segment, a: float) -> bool:
         """True when P(a) lies on the failed joint's axis: a grasp there cannot stop it swinging."""
-        q = np.zeros(self.n)
-        chain, ee = self.chain_points(q)
-        point = self.grasp_point(segment, np.float64(a), chain, ee)
-        axis_point, axis_dir = self.joint_axis(segment.body, q)
-        rel = np.zeros(3)
-        rel[: self.dim] = point - axis_point[: self.dim]
-        return float(np.linalg.norm(np.cross(rel, axis_dir))) <= 1e-12 * max(1.0, segment.length)
+        point = np.asarray(segment.start) + float(a) * np.subtract(segment.end, segment.start)
+        distance = float(np.linalg.norm(np.cross(point, self.joints[segment.body - 1].axis)))
+        return distance <= 1e-12 * max(1.0, segment.length)
 
     @cache  # noqa: B019
     def reach(self) -> float:
-        """A rigorous upper bound on |end effector| (triangle inequality over the chain)."""
-        chain, ee = self.chain_points(np.zeros(self.n))
-        pts = np.vstack([chain, ee[None]])
+        """A rigorous upper bound on |task point| (triangle inequality over the rigid bodies)."""
+        pts = np.vstack([self.joint_points(np.zeros(self.n)), self.fk(np.zeros(self.n))])
         return float(np.linalg.norm(pts[0]) + np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
 
 
+def derived_segments(robot: Robot) -> tuple[Segment, ...]:
+    """Body k's chords between consecutive vertices, labelled k, k.2, …, and ``tool`` for the last
+    body's final chord (when not its first); zero-length chords are labelled, then dropped."""
+    c, s = robot._cs(np.zeros(robot.n))
+    rotated, tip, vertices = robot.frames_cs(c, s)
+    by_body = {k: [np.asarray(_origin(rotated[k - 1]), dtype=float)] for k in range(1, robot.n + 1)}
+    for k, p in vertices:
+        by_body[k].append(np.asarray(p, dtype=float))
+    task = np.asarray(_apply(tip, robot.tip_point), dtype=float)
+    if np.linalg.norm(robot.tip_point) > 0:
+        by_body[robot.n].append(task)
+    out = []
+    for k in range(1, robot.n + 1):
+        inverse = np.linalg.inv(np.vstack([np.asarray(rotated[k - 1], dtype=float)[:3], [0, 0, 0, 1]]))
+        points = by_body[k]
+        chords = list(zip(points[:-1], points[1:]))
+        for i, (p0, p1) in enumerate(chords):
+            label = str(k) if i == 0 else ("tool" if k == robot.n and i == len(chords) - 1 else f"{k}.{i + 1}")
+            if np.linalg.norm(p1 - p0) < MIN_CHORD:
+                continue
+            local = [tuple(float(v) for v in (inverse @ np.append(p, 1.0))[:3]) for p in (p0, p1)]
+            out.append(Segment(label, k, local[0], local[1]))
+    return tuple(out)
+
+
 # ---- transform algebra on nested lists (works for numpy arrays and sympy expressions) ------
-def _identity():
-    return [[1 if i == j else 0 for j in range(4)] for i in range(4)]
+def _as_lists(matrix) -> list[list]:
+    return [list(row) for row in matrix]
 
 
 def _matmul(A, B):
-    return [[_dot4(A[i], [B[k][j] for k in range(4)]) for j in range(4)] for i in range(4)]
+    return [[_dot([A[i][k] for k in range(4)], [B[k][j] for k in range(4)]) for j in range(4)] for i in range(4)]
 
 
-def _dot4(row, col):
+def _dot(row, col):
     total = 0
     for x, y in zip(row, col):
         if _is_zero(x) or _is_zero(y):
@@ -217,140 +257,87 @@ def _is_one(v):
     return isinstance(v, (int, float)) and v == 1 or (getattr(v, "is_number", False) and v == 1)
 
 
-def _row(convention, alpha_deg, a, d, ct, st, lib):
-    ca, sa = lib.cos_deg(alpha_deg), lib.sin_deg(alpha_deg)
-    a, d = lib.const(a), lib.const(d)
-    if convention == "standard":  # Rz(θ) Tz(d) Tx(a) Rx(α)
-        return [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]]
-    # modified (Craig): Rx(α) Tx(a) Rz(θ) Tz(d)
-    return [[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]]
+def _rotation(axis: Vec3, c, s):
+    """R = c·I + s·K + (1 − c)·k kᵀ, entry by entry with the zero terms left out."""
+    k = axis
+    cross = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]]
+    out = [[0, 0, 0, 0] for _ in range(4)]
+    for i in range(3):
+        for j in range(3):
+            const = k[i] * k[j]
+            total = const if const != 0 else 0
+            for coef, var in ((float(i == j) - const, c), (cross[i][j], s)):
+                if coef != 0:
+                    total = total + (var if coef == 1 else coef * var)
+            out[i][j] = total
+    out[3][3] = 1
+    return out
 
 
 def _origin(frame):
     return [frame[i][3] for i in range(3)]
 
 
-def _origin_back(frame, d):
-    """Frame origin moved back by d along its z axis (where the common normal meets the axis)."""
-    if d == 0:
-        return _origin(frame)
-    return [frame[i][3] - frame[i][2] * d for i in range(3)]
+def _apply(frame, point: Vec3):
+    """frame · (point, 1), leaving out the zero coordinates."""
+    out = []
+    for i in range(3):
+        total = frame[i][3]
+        for j in range(3):
+            if point[j] != 0 and not _is_zero(frame[i][j]):
+                total = total + frame[i][j] * point[j]
+        out.append(total)
+    return out
 
 
-class _NumpyLib:
-    zero = 0.0
-
-    @staticmethod
-    def cos_deg(x):
-        return _exact_trig(x)[0]
-
-    @staticmethod
-    def sin_deg(x):
-        return _exact_trig(x)[1]
-
-    @staticmethod
-    def const(x):
-        return float(x)
-
-
-def _exact_trig(deg):
-    """cos/sin of degrees, exact at multiples of 90° (no 6e-17 residue in the polynomials)."""
-    r = float(deg) % 360.0
-    exact = {0.0: (1.0, 0.0), 90.0: (0.0, 1.0), 180.0: (-1.0, 0.0), 270.0: (0.0, -1.0)}
-    if r in exact:
-        return exact[r]
-    return math.cos(math.radians(deg)), math.sin(math.radians(deg))
-
-
-_NUMPY = _NumpyLib()
-
-
-# ---- files -------------------------------------------------------------------------------
-def builtin_names() -> list[str]:
-    return sorted(p.name[:-5] for p in resources.files("coopws.data.robots").iterdir() if p.name.endswith(".toml"))
-
-
-def load_robot(spec) -> Robot:
-    """A robot by built-in name (``planar2``, ``puma3``) or from a TOML file path."""
-    if isinstance(spec, Robot):
-        return spec
-    spec = str(spec)
-    if spec in builtin_names():
-        text = resources.files("coopws.data.robots").joinpath(spec + ".toml").read_text()
-        return parse_robot(text, spec + ".toml")
-    path = Path(spec)
-    if not path.is_file():
-        raise InputError("robot", spec, f"not a built-in robot ({', '.join(builtin_names())}) and no such file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (UnicodeDecodeError, OSError) as exc:
-        raise InputError("robot", spec, f"unreadable robot file ({exc.__class__.__name__})") from None
-    return parse_robot(text, str(path))
-
-
-def parse_robot(text: str, filename: str) -> Robot:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(filename, None, f"not valid TOML: {exc}") from None
-    _unknown_keys(data, _TOP_KEYS, filename)
-    convention = data.get("convention")
-    if convention not in CONVENTIONS:
-        raise InputError(f"{filename}: convention", convention, "must be 'standard' or 'modified'")
-    planar = data.get("planar", False)
-    if not isinstance(planar, bool):
-        raise InputError(f"{filename}: planar", planar, "must be true or false")
-    rows = data.get("joints")
-    if not isinstance(rows, list) or not rows:
-        raise InputError(f"{filename}: joints", rows, "needs at least one [[joints]] table")
-    joints = []
-    for k, row in enumerate(rows, start=1):
-        where = f"{filename}: joint {k}"
-        if not isinstance(row, dict):
-            raise InputError(where, row, "must be a table")
-        _unknown_keys(row, _JOINT_KEYS, where)
-        for key in _JOINT_REQUIRED:
-            if key not in row:
-                raise InputError(f"{where}, field {key}", None, "is missing")
-        values = {key: _number(row[key], f"{where}, field {key}") for key in row}
-        if values["min_deg"] > values["max_deg"]:
-            raise InputError(f"{where}, field min_deg", values["min_deg"], f"exceeds max_deg = {values['max_deg']}")
-        if planar:
-            _planar_check(values, where)
-        joints.append(Joint(**values))
-    tool = None
-    if "tool" in data:
-        where = f"{filename}: tool"
-        row = data["tool"]
-        if not isinstance(row, dict):
-            raise InputError(where, row, "must be a table")
-        _unknown_keys(row, _TOOL_KEYS, where)
-        for key in ("alpha_deg", "a", "d"):
-            if key not in row:
-                raise InputError(f"{where}, field {key}", None, "is missing")
-        values = {key: _number(row[key], f"{where}, field {key}") for key in row}
-        if planar:
-            _planar_check(values, where)
-        tool = Tool(**values)
-    name = data.get("name", Path(filename).stem)
-    if not isinstance(name, str) or not name:
-        raise InputError(f"{filename}: name", name, "must be a non-empty string")
-    return Robot(name, convention, planar, tuple(joints), tool, str(data.get("source", "")))
-
-
-def _unknown_keys(table, allowed, where):
-    for key in table:
-        if key not in allowed:
-            raise InputError(f"{where}, field {key}", table[key], f"unknown key; allowed: {', '.join(sorted(allowed))}")
-
-
-def _number(value, where) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(where, value, "must be a finite number")
+# ---- exact fixed transforms -----------------------------------------------------------------
+def snap(value: float) -> float:
+    """0, ±1 when within SNAP_TOL (the fixed geometry of multiples of 90° is exact), else the value."""
+    for exact in (0.0, 1.0, -1.0):
+        if abs(value - exact) <= SNAP_TOL:
+            return exact
     return float(value)
 
 
-def _planar_check(values, where):
-    for key in ("alpha_deg", "d"):
-        if values.get(key, 0.0) != 0.0:
-            raise InputError(f"{where}, field {key}", values[key], "must be 0 in a planar arm")
+def trig_deg(deg: float) -> tuple[float, float]:
+    """cos/sin of an angle in degrees, exact at multiples of 90°."""
+    rad = math.radians(deg)
+    return snap(math.cos(rad)), snap(math.sin(rad))
+
+
+def rot_x(deg: float) -> np.ndarray:
+    c, s = trig_deg(deg)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]], dtype=float)
+
+
+def rot_z(deg: float) -> np.ndarray:
+    c, s = trig_deg(deg)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=float)
+
+
+def translation(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, 3] = (x, y, z)
+    return out
+
+
+def rotation_about(axis, angle_rad: float) -> np.ndarray:
+    """The numeric 4x4 rotation about a unit axis (a held joint, URDF rpy)."""
+    c, s = snap(math.cos(angle_rad)), snap(math.sin(angle_rad))
+    return np.array([[float(v) for v in row] for row in _rotation(tuple(axis), c, s)], dtype=float)
+
+
+def as_mat4(matrix) -> Mat4:
+    """A fixed transform with its rotation entries snapped (exact multiples of 90°) as a hashable tuple."""
+    m = np.asarray(matrix, dtype=float)
+    out = [[snap(m[i, j]) if i < 3 and j < 3 else float(m[i, j]) for j in range(4)] for i in range(4)]
+    out[3] = [0.0, 0.0, 0.0, 1.0]
+    return tuple(tuple(row) for row in out)
+
+
+def unit_axis(axis, where: str) -> Vec3:
+    v = np.asarray(axis, dtype=float)
+    norm = float(np.linalg.norm(v))
+    if v.shape != (3,) or not np.isfinite(v).all() or norm < 1e-12:
+        raise InputError(where, list(np.ravel(v)), "must be a non-zero 3-vector")
+    return tuple(snap(float(x)) for x in v / norm)

@@ -21,6 +21,8 @@ from markupsafe import Markup
 
 from . import figures as F
 from .errors import InputError
+from .robot_files import robot_from_dict
+from .robots import Robot
 
 # top-level site_templates/ in the repository, installed as the package coopws.site_templates
 TEMPLATES = Path(str(importlib.resources.files("coopws.site_templates")))
@@ -57,6 +59,10 @@ class Study:
     @property
     def dim(self) -> int:
         return len(self.meta["config"]["box"])
+
+    def model(self, which: str) -> Robot:
+        """Robot 1's or 2's resolved model, as the dataset recorded it."""
+        return robot_from_dict(self.meta["robots"][which])
 
 
 @dataclass
@@ -152,11 +158,12 @@ class Builder:
     def build(self) -> None:
         (self.out / "assets").mkdir(parents=True, exist_ok=True)
         self.copy_assets()
-        robots = []
+        models = {}
         for s in self.studies:
-            for name in (s.robot1, s.robot2):
-                if name not in robots:
-                    robots.append(name)
+            for which in ("robot1", "robot2"):
+                models.setdefault(getattr(s, which), s.model(which))
+        self.models = models
+        robots = list(models)
         for name in robots:
             self.pages.append(self.robot_page(name))
         for s in self.studies:
@@ -225,43 +232,40 @@ class Builder:
         return page
 
     def robot_summary(self, name: str) -> list[str]:
-        from .robots import load_robot
-
-        r = load_robot(name)
-        return [str(r.n), r.convention, "planar" if r.planar else "spatial",
+        r = self.models[name]
+        return [str(r.n), r.kind, "planar" if r.planar else "spatial",
                 ", ".join(f"{g.label} ({g.length:.4g})" for g in r.segments()), r.source]
 
     # ---- robot ----------------------------------------------------------------------------
     def robot_page(self, name: str) -> Page:
-        from .robots import load_robot
-
-        r = load_robot(name)
+        r = self.models[name]
         page = Page(f"robot-{_slug(name)}.html", f"Robot {name}")
-        dh = pd.DataFrame([{"joint": k + 1, **vars(j)} for k, j in enumerate(r.joints)])
-        rows = [[int(row["joint"]), f"{row['alpha_deg']:g}", f"{row['a']:g}", f"{row['d']:g}", f"{row['offset_deg']:g}",
-                 f"{row['min_deg']:g}", f"{row['max_deg']:g}"] for _, row in dh.iterrows()]
-        items = [self.text(f"<p>{r.n} joints, {r.convention} Denavit–Hartenberg parameters, "
-                           f"{'planar' if r.planar else 'spatial'}. Provenance: {_esc(r.source)}.</p>"),
-                 self.table(["joint", "α (°)", "a", "d", "θ offset (°)", "min (°)", "max (°)"], rows,
-                            caption="DH table with joint limits", fid=f"robot-{_slug(name)}-dh", data=dh)]
-        if r.tool is not None:
-            items.append(self.text(f"<p>Tool: α = {r.tool.alpha_deg:g}°, a = {r.tool.a:g}, d = {r.tool.d:g}, "
-                                   f"θ = {r.tool.theta_deg:g}°.</p>"))
-        segs = pd.DataFrame([vars(g) for g in r.segments()])
-        items.append(self.table(["segment", "body", "from chain point", "to", "length"],
-                                [[g.label, g.body, f"A{g.start + 1}", "end effector" if g.end < 0 else f"A{g.end + 1}",
-                                  f"{g.length:.6g}"] for g in r.segments()],
-                                caption="Grasp segments", fid=f"robot-{_slug(name)}-segments", data=segs))
+        joints = pd.DataFrame(r.joint_table())
+        rows = [[row["joint"], row["name"], _vec(row["axis"]), _vec(row["origin"]), row["limits_deg"], f"{row['offset_deg']:g}"]
+                for _, row in joints.iterrows()]
+        held = ", ".join(f"{j} = {v:g}" for j, v in r.held) or "none"
+        items = [self.text(f"<p>{r.n} revolute joints ({_esc(r.kind)}), {'planar' if r.planar else 'spatial'}; "
+                           f"held joints: {_esc(held)}. Provenance: {_esc(r.source)}.</p>"),
+                 self.table(["joint", "name", "axis (base frame, q = 0)", "origin (base frame, q = 0)", "limits (°)",
+                             "θ offset (°)"], rows, caption="Joints", fid=f"robot-{_slug(name)}-joints", data=joints)]
+        zero = np.zeros(r.n)
+        frames = r.body_frames(zero)
+        seg_rows = [{"segment": g.label, "body": g.body, "length": g.length,
+                     **{f"start_{c}": float(v) for c, v in zip("xyz", r.grasp_point(g, 0.0, frames))},
+                     **{f"end_{c}": float(v) for c, v in zip("xyz", r.grasp_point(g, 1.0, frames))}} for g in r.segments()]
+        items.append(self.table(["segment", "body", "from (q = 0)", "to (q = 0)", "length"],
+                                [[g["segment"], g["body"], _vec([g[k] for k in g if k.startswith("start_")]),
+                                  _vec([g[k] for k in g if k.startswith("end_")]), f"{g['length']:.6g}"] for g in seg_rows],
+                                caption="Grasp segments", fid=f"robot-{_slug(name)}-segments", data=pd.DataFrame(seg_rows)))
         lim = r.limits_rad
-        configs = [np.zeros(r.n), lim[:, 0] + 0.3 * (lim[:, 1] - lim[:, 0]), lim[:, 0] + 0.75 * (lim[:, 1] - lim[:, 0])]
+        configs = [zero, lim[:, 0] + 0.3 * (lim[:, 1] - lim[:, 0]), lim[:, 0] + 0.75 * (lim[:, 1] - lim[:, 0])]
         fig = F.arm_3d(r, configs, f"{name} at three configurations, grasp segments coloured")
         rows = []
         for c, q in enumerate(configs):
-            chain, ee = r.chain_points(q)
-            pts = np.vstack([chain, ee[None]])
+            pts = r.polyline(q)
             for k, p in enumerate(pts):
                 rows.append({"config": c, **{f"q{j + 1}_deg": float(np.degrees(v)) for j, v in enumerate(q)},
-                             "point": "end effector" if k == pts.shape[0] - 1 else f"A{k + 1}",
+                             "point": "root" if k == 0 else ("task point" if k == pts.shape[0] - 1 else f"vertex {k}"),
                              **{a: float(p[i]) for i, a in enumerate("xyz"[: pts.shape[1]])}})
         items.append(self.figure(f"robot-{_slug(name)}-arm", fig, pd.DataFrame(rows), height=520))
         page.sections.append({"heading": "Kinematics", "items": items})
@@ -491,6 +495,10 @@ class Builder:
             f"(<a href=\"data/{s.name}-samples-all.csv\">CSV</a>, <a href=\"data/{s.name}-samples-all.parquet\">parquet</a>).</p>")]
         page.sections.append({"heading": "Reproduce", "items": items, "grid": False})
         return page
+
+
+def _vec(values) -> str:
+    return "(" + ", ".join(f"{float(v):.4g}" for v in values) + ")"
 
 
 def _esc(text) -> str:

@@ -21,7 +21,8 @@ import numpy as np
 from . import __version__
 from .codegen import CODEGEN_VERSION
 from .errors import InputError
-from .robots import Robot, load_robot
+from .robot_files import builtin_names, load_robot
+from .robots import Robot
 from .start import START_VERSION
 from .tracker import TrackerOptions
 
@@ -31,7 +32,7 @@ _MAP_KEYS = {"resolution", "slices", "cells"}
 _CELL_KEYS = {"delta", "a", "segment", "yaw2_deg"}
 PLANES = ("x=0", "y=0", "z=0")
 # the modules a dataset's content depends on (robot model to tables); the viewer, site and CLI are not
-DATA_MODULES = ("robots", "systems", "codegen", "tracker", "start", "solve", "multiplicity", "postfailure",
+DATA_MODULES = ("robots", "robot_files", "systems", "codegen", "tracker", "start", "solve", "multiplicity", "postfailure",
                 "measures", "study", "dataset")
 
 
@@ -61,9 +62,13 @@ class MapCell:
 
 @dataclass(frozen=True)
 class Study:
+    """A study config with its robots resolved: workers get the models, never the files."""
+
     name: str
-    robot1: str
+    robot1: str  # the robots as the config names them (built-in name or file)
     robot2: str
+    r1: Robot
+    r2: Robot
     yaw2_deg: tuple[float, ...]
     box: tuple[tuple[float, float], ...]
     samples: int
@@ -81,21 +86,14 @@ class Study:
     notes: tuple[str, ...] = field(default=())
 
     @property
-    def r1(self) -> Robot:
-        return load_robot(self.robot1)
-
-    @property
-    def r2(self) -> Robot:
-        return load_robot(self.robot2)
-
-    @property
     def volume(self) -> float:
         return float(np.prod([hi - lo for lo, hi in self.box]))
 
     def content(self) -> dict:
         """Everything that determines the dataset (not the notes)."""
         data = asdict(self)
-        data.pop("notes")
+        for key in ("notes", "r1", "r2"):
+            data.pop(key)
         data["robot1_model"] = self.r1.digest_fields()
         data["robot2_model"] = self.r2.digest_fields()
         data["coopws"] = __version__
@@ -162,10 +160,17 @@ def load_study(path) -> Study:
         raise InputError(str(path), None, "not a UTF-8 text file") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(str(path), None, f"not valid TOML: {exc}") from None
-    return parse_study(data, str(path))
+    return parse_study(data, str(path), path.parent)
 
 
-def parse_study(data: dict, filename: str = "study") -> Study:
+def _robot_spec(spec, folder: Path):
+    """A robot file named in a study is found beside the study first, then from the working directory."""
+    if isinstance(spec, str) and spec not in builtin_names() and (folder / spec).is_file():
+        return str(folder / spec)
+    return spec
+
+
+def parse_study(data: dict, filename: str = "study", folder: Path = Path(".")) -> Study:
     def where(key):
         return f"{filename}: {key}"
 
@@ -179,8 +184,8 @@ def parse_study(data: dict, filename: str = "study") -> Study:
     if not isinstance(name, str) or not name.replace("-", "").replace("_", "").isalnum():
         raise InputError(where("name"), name, "must be a name of letters, digits, - and _")
     try:
-        r1 = load_robot(data["robot1"])
-        r2 = load_robot(data.get("robot2", data["robot1"]))
+        r1 = load_robot(_robot_spec(data["robot1"], folder))
+        r2 = load_robot(_robot_spec(data.get("robot2", data["robot1"]), folder))
     except InputError as exc:
         raise InputError(where("robot1/robot2"), exc.value, exc.problem) from None
     if r2.dim != r1.dim:
@@ -268,7 +273,7 @@ def parse_study(data: dict, filename: str = "study") -> Study:
             raise InputError(f"{w}.a", a_cell, "must lie in [0, 1]")
         cells.append(MapCell(_num(cell.get("delta"), f"{w}.delta"), a_cell, seg, _num(cell.get("yaw2_deg", yaws[0]), f"{w}.yaw2_deg")))
     return Study(
-        name=name, robot1=str(data["robot1"]), robot2=str(data.get("robot2", data["robot1"])), yaw2_deg=yaws,
+        name=name, robot1=str(data["robot1"]), robot2=str(data.get("robot2", data["robot1"])), r1=r1, r2=r2, yaw2_deg=yaws,
         box=box, samples=samples, seed=_int(data.get("seed", 0), where("seed"), 0), sampler=sampler,
         replicates=replicates, chunk_size=_int(data.get("chunk_size", 2048), where("chunk_size"), 1),
         delta=deltas, a=a_values, segments=segments, lam=lams, map_resolution=resolution, slices=slices,
@@ -339,11 +344,11 @@ def compute_samples_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarr
     m_f = np.zeros((T, Y, D, A, G), dtype=np.int16)
     n_pairs = np.zeros((T, Y, D, A, G), dtype=np.int16)
     failed_f = np.zeros((Y, D, A, G), dtype=np.int64)
-    chain1 = r1.chain_points(c1.q)
+    frames1 = r1.body_frames(c1.q)
     cells = [(r1.segment(label), a) for label in study.segments for a in study.a]
     for y, yaw in enumerate(study.yaw2_deg):
         for d, delta in enumerate(study.delta):
-            pf = decomposed_cells(r1, c1, cells, delta, yaw, solver2, r2, chain1=chain1)
+            pf = decomposed_cells(r1, c1, cells, delta, yaw, solver2, r2, frames1=frames1)
             # cells run segment-major: (G, A) -> (A, G)
             m_f[:, y, d] = pf.m_f.reshape(G, A, T).transpose(2, 1, 0)
             n_pairs[:, y, d] = pf.n_pairs.reshape(G, A, T).transpose(2, 1, 0)
@@ -367,10 +372,10 @@ def compute_map_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarray]:
     n_pairs = np.zeros_like(m_f)
     failed_cells = np.zeros_like(m_f)  # robot 2's failed paths per point and cell
     paths = ik1.result.paths
-    chain1 = r1.chain_points(ik1.counts.q)
+    frames1 = r1.body_frames(ik1.counts.q)
     for j, cell in enumerate(study.map_cells):
         pf = decomposed(r1, ik1.counts, r1.segment(cell.segment), cell.delta, cell.a, cell.yaw2_deg, solver2, r2,
-                        chain1=chain1)
+                        frames1=frames1)
         m_f[:, j], n_pairs[:, j], failed_cells[:, j] = pf.m_f, pf.n_pairs, pf.failed - ik1.counts.failed
         paths += pf.paths - ik1.counts.weight.size
     return {"m1": ik1.counts.m.astype(np.int16), "out1": ik1.counts.out_of_limits.astype(np.int16),

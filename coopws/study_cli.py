@@ -73,7 +73,7 @@ def _box(text, robot):
 def cmd_measure(args) -> None:
     from .cli import failure_case
     from .dataset import precompute
-    from .robots import load_robot
+    from .robot_files import load_robot
     from .study import parse_study
 
     robot = load_robot(args.robot)

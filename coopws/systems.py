@@ -15,9 +15,10 @@ from functools import cached_property, lru_cache
 import sympy as sp
 
 from .errors import InputError
-from .robots import Robot
+from .robots import Robot, trig_deg
 
 COORDS = ("x", "y", "z")
+DROP_TOL = 1e-12
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,23 +66,14 @@ class PolynomialSystem:
         return "\n".join(f"f{i + 1} = {sp.sstr(e)}" for i, e in enumerate(self.equations))
 
 
-class _SympyLib:
-    zero = sp.Integer(0)
-
-    @staticmethod
-    def cos_deg(x):
-        return sp.cos(sp.pi * sp.Rational(str(x)) / 180)
-
-    @staticmethod
-    def sin_deg(x):
-        return sp.sin(sp.pi * sp.Rational(str(x)) / 180)
-
-    @staticmethod
-    def const(x):
-        return sp.Rational(str(float(x)))
-
-
-_SYMPY = _SympyLib()
+def _polynomial(expr) -> sp.Expr:
+    """Expanded, with every term below DROP_TOL of the equation's largest coefficient dropped
+    (floating-point residue of the fixed geometry, e.g. cos of a twist rounded near 90°)."""
+    poly = sp.expand(expr)
+    terms = sp.Add.make_args(poly)
+    sizes = [abs(float(t.as_coeff_Mul()[0])) for t in terms]
+    largest = max(sizes, default=0.0)
+    return sp.Add(*[t for t, size in zip(terms, sizes) if size > DROP_TOL * largest])
 
 
 def _cs_symbols(first: int, count: int):
@@ -107,9 +99,9 @@ def _target_symbols(robot: Robot):
 def ik_system(robot: Robot) -> PolynomialSystem:
     _check_square(robot)
     c, s = _cs_symbols(1, robot.n)
-    _, ee = robot.points_cs(c, s, _SYMPY)
+    ee = robot.task_point_cs(c, s)
     target = _target_symbols(robot)
-    equations = [sp.expand(ee[i] - target[i]) for i in range(robot.dim)]
+    equations = [_polynomial(ee[i] - target[i]) for i in range(robot.dim)]
     equations += [sp.expand(sj**2 + cj**2 - 1) for cj, sj in zip(c, s)]
     return PolynomialSystem(f"ik:{robot.name}", tuple(equations), _interleave(c, s), tuple(target))
 
@@ -123,18 +115,16 @@ def coupled_system(robot1: Robot, segment_label: str, robot2: Robot, yaw2_deg: f
     segment = robot1.segment(segment_label)
     c1, s1 = _cs_symbols(1, robot1.n)
     c2, s2 = _cs_symbols(robot1.n + 1, robot2.n)
-    chain1, ee1 = robot1.points_cs(c1, s1, _SYMPY)
-    _, ee2 = robot2.points_cs(c2, s2, _SYMPY)
+    ee1 = robot1.task_point_cs(c1, s1)
+    ee2 = robot2.task_point_cs(c2, s2)
     target = _target_symbols(robot1)
     delta, a = sp.symbols("delta a")
-    start = chain1[segment.start]
-    end = ee1 if segment.end < 0 else chain1[segment.end]
-    grasp = [start[i] + a * (end[i] - start[i]) for i in range(3)]
-    cy, sy = _SYMPY.cos_deg(yaw2_deg), _SYMPY.sin_deg(yaw2_deg)
+    grasp = robot1.grasp_cs(segment, a, c1, s1)
+    cy, sy = trig_deg(yaw2_deg)
     ee2_world = [cy * ee2[0] - sy * ee2[1] + delta, sy * ee2[0] + cy * ee2[1], ee2[2]]
     dim = robot1.dim
-    equations = [sp.expand(grasp[i] - ee2_world[i]) for i in range(dim)]
-    equations += [sp.expand(ee1[i] - target[i]) for i in range(dim)]
+    equations = [_polynomial(grasp[i] - ee2_world[i]) for i in range(dim)]
+    equations += [_polynomial(ee1[i] - target[i]) for i in range(dim)]
     equations += [sp.expand(sj**2 + cj**2 - 1) for cj, sj in zip(c1 + c2, s1 + s2)]
     unknowns = _interleave(c1, s1) + _interleave(c2, s2)
     name = f"coupled:{robot1.name}:{segment.label}:{robot2.name}:yaw{yaw2_deg:g}"

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .robots import Robot, load_robot
+from .robot_files import load_robot
+from .robots import Robot
 
 # ---- constants ---------------------------------------------------------------------------
 HOST = "127.0.0.1"
@@ -146,16 +147,9 @@ def base_pose(delta: float, yaw2_deg: float) -> tuple[np.ndarray, float]:
     return np.array([delta, 0.0, 0.0]), float(np.radians(yaw2_deg))
 
 
-def arm_polyline(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """(…, n+2, dim) points base origin, A_1 … A_{n+1}, end effector, in robot's base frame."""
-    chain, ee = robot.chain_points(q)
-    origin = np.zeros(chain.shape[:-2] + (1, robot.dim))
-    return np.concatenate([origin, chain, ee[..., None, :]], axis=-2)
-
-
 def link_mask(robot: Robot) -> np.ndarray:
     """Which polyline pieces have length: they lie on one rigid body, so this holds at every q."""
-    pts = arm_polyline(robot, np.zeros(robot.n))
+    pts = robot.polyline(np.zeros(robot.n))
     return np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12
 
 
@@ -184,18 +178,17 @@ def scene_arrays(robot1: Robot, solution: PointSolution, robot2: Robot | None = 
     links, link_rgb, joints, joint_rgb = [], [], [], []
     for robot, qs, inside, which, delta in arms:
         q = np.array(qs, dtype=float).reshape(len(configs), robot.n)
-        pts = arm_polyline(robot, q)
+        pts, jts = robot.polyline(q), robot.joint_points(q)
         if delta is not None:
             from .postfailure import from_robot2_frame
 
-            pts = from_robot2_frame(pts, delta, yaw2_deg)
-        pts = lift3(pts)
+            pts, jts = from_robot2_frame(pts, delta, yaw2_deg), from_robot2_frame(jts, delta, yaw2_deg)
+        pts, jts = lift3(pts), lift3(jts)
         mask = link_mask(robot)
         seg = np.stack([pts[:, :-1], pts[:, 1:]], axis=2)[:, mask]  # (N, L_arm, 2, 3)
         rgb = np.where(np.array(inside, dtype=bool)[:, None, None], IN_LIMITS[which], OUTSIDE[which]).astype(np.uint8)
         links.append(seg)
         link_rgb.append(np.broadcast_to(rgb, seg.shape[:2] + (3,)))
-        jts = pts[:, 1:robot.n + 1]  # A_1 … A_n lie on the joint axes
         joints.append(jts)
         joint_rgb.append(np.broadcast_to(rgb, jts.shape[:2] + (3,)))
     grasp = None
@@ -364,7 +357,7 @@ def _angles(q: np.ndarray, limits: np.ndarray) -> str:
 
 
 def _limits(robot: Robot) -> str:
-    return " ".join(f"[{j.min_deg:g}, {j.max_deg:g}]" for j in robot.joints)
+    return " ".join("continuous" if j.continuous else f"[{j.min_deg:g}, {j.max_deg:g}]" for j in robot.joints)
 
 
 def panel_markdown(robot1: Robot, solution: PointSolution, robot2: Robot | None = None, selected: int = 0) -> str:

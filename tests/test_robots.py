@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from coopws.errors import InputError
-from coopws.robots import load_robot, parse_robot
+from coopws.robot_files import load_robot, parse_robot
 
 PUMA_STANDARD = """
 name = "puma3-standard"
@@ -37,19 +37,23 @@ def test_puma_standard_and_modified_dh_agree():
     modified = load_robot("puma3")
     standard = parse_robot(PUMA_STANDARD, "puma_std.toml")
     q = np.random.default_rng(0).uniform(-np.pi, np.pi, (500, 3))
-    chain_m, ee_m = modified.chain_points(q)
-    chain_s, ee_s = standard.chain_points(q)
-    np.testing.assert_allclose(ee_m, ee_s, atol=1e-14)
-    np.testing.assert_allclose(chain_m, chain_s, atol=1e-14)
-    assert [s.label for s in modified.segments()] == ["2", "3", "tool"]
-    np.testing.assert_allclose([s.length for s in modified.segments()], [0.4957252, 0.0955806, 0.4331], atol=1e-6)
+    np.testing.assert_allclose(modified.fk(q), standard.fk(q), atol=1e-14)
+    np.testing.assert_allclose(modified.joint_points(q), standard.joint_points(q), atol=1e-14)
+    for robot in (modified, standard):
+        assert [s.label for s in robot.segments()] == ["2", "3", "tool"]
+        np.testing.assert_allclose([s.length for s in robot.segments()], [0.4957252, 0.0955806, 0.4331], atol=1e-6)
+    for label in ("2", "3", "tool"):
+        for a in (0.0, 0.3, 1.0):
+            np.testing.assert_allclose(modified.grasp_point(modified.segment(label), a, modified.body_frames(q)),
+                                       standard.grasp_point(standard.segment(label), a, standard.body_frames(q)), atol=1e-14)
 
 
 def test_puma_forward_kinematics_known_pose():
     puma = load_robot("puma3")
-    chain, ee = puma.chain_points(np.zeros(3))
-    np.testing.assert_allclose(ee, [0.4318 - 0.0203, 0.2435 - 0.0934, 0.4331], atol=1e-15)
-    np.testing.assert_allclose(chain[2], [0.4318, 0.2435, 0.0], atol=1e-15)
+    np.testing.assert_allclose(puma.fk(np.zeros(3)), [0.4318 - 0.0203, 0.2435 - 0.0934, 0.4331], atol=1e-15)
+    np.testing.assert_allclose(puma.joint_points(np.zeros(3))[2], [0.4318, 0.2435, 0.0], atol=1e-15)
+    frames = puma.body_frames(np.zeros(3))
+    np.testing.assert_allclose(puma.grasp_point(puma.segment("3"), 1.0, frames), [0.4318 - 0.0203, 0.2435 - 0.0934, 0.0], atol=1e-15)
     q = np.random.default_rng(1).uniform(-np.pi, np.pi, (200000, 3))
     assert np.linalg.norm(puma.fk(q), axis=1).max() < 0.8783  # reach 0.878 m, inside the paper's box
 
@@ -58,8 +62,7 @@ def test_planar_forward_kinematics():
     arm = load_robot("planar2")
     np.testing.assert_allclose(arm.fk(np.radians([0.0, 90.0])), [1.0, 1.0], atol=1e-15)
     np.testing.assert_allclose(arm.fk(np.radians([90.0, 0.0])), [0.0, 2.0], atol=1e-15)
-    chain, ee = arm.chain_points(np.radians([30.0, 0.0]))
-    assert chain.shape == (3, 2)
+    assert arm.joint_points(np.radians([30.0, 0.0])).shape == (2, 2)
     assert [s.label for s in arm.segments()] == ["1", "2"]
 
 

@@ -15,7 +15,7 @@ from coopws import api
 from coopws.dataset import TABLES, load_dataset, precompute
 from coopws.errors import InputError
 from coopws.measures import estimate, optimum_and_ties
-from coopws.robots import load_robot
+from coopws.robot_files import load_robot
 from coopws.study import code_digest, fk_bounds, parse_study, sample_points
 
 COOPWS = str(Path(sys.executable).with_name("coopws"))

@@ -4,7 +4,7 @@ import numpy as np
 import sympy as sp
 
 from coopws.codegen import kernels_for
-from coopws.robots import load_robot
+from coopws.robot_files import load_robot
 from coopws.systems import coupled_system, ik_system
 
 # the paper's own Paramotopy input (Paramotopy manual, manual/inputs/roboinput.para), vendored

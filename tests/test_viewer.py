@@ -17,7 +17,7 @@ import pytest
 from coopws import cli, viewer
 from coopws.errors import InputError
 from coopws.postfailure import from_robot2_frame
-from coopws.robots import load_robot
+from coopws.robot_files import load_robot
 
 from .conftest import chromium_or_skip
 
@@ -57,7 +57,7 @@ def expected_midpoints(robot, entry, case) -> np.ndarray:
         arms.append((np.radians(entry["joints2_deg"]), case[0]))
     mids = []
     for q, delta in arms:
-        pts = viewer.arm_polyline(robot, q)
+        pts = robot.polyline(q)
         if delta is not None:
             pts = from_robot2_frame(pts, delta, 180.0)
         pts = viewer.lift3(pts)
