@@ -55,6 +55,9 @@ def all_representatives(q: np.ndarray, robot: Robot) -> list[tuple[np.ndarray, b
     limits = robot.limits_rad
     per_joint = []
     for j, qj in enumerate(q):
+        if robot.continuous[j]:
+            per_joint.append([float(np.angle(np.exp(1j * qj)))])
+            continue
         k0 = np.ceil((limits[j, 0] - qj) / TWO_PI)
         k1 = np.floor((limits[j, 1] - qj) / TWO_PI)
         per_joint.append([qj + TWO_PI * k for k in np.arange(k0, k1 + 1)])
@@ -64,8 +67,9 @@ def all_representatives(q: np.ndarray, robot: Robot) -> list[tuple[np.ndarray, b
 
 
 def configuration_weight(q: np.ndarray, robot: Robot) -> np.ndarray:
-    """In-limit configurations a real solution stands for: ∏_j (representatives of q_j)."""
-    return representative_counts(q, robot.limits_rad).prod(axis=-1)
+    """In-limit configurations a real solution stands for: ∏_j (representatives of q_j); a continuous joint
+    stands for one."""
+    return np.where(robot.continuous, 1, representative_counts(q, robot.limits_rad)).prod(axis=-1)
 
 
 @dataclass

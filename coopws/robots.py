@@ -75,9 +75,12 @@ class Robot:
 
     @property
     def limits_rad(self) -> np.ndarray:
-        # a continuous joint: [-π, π) holds exactly one representative of every angle
-        return np.array([[-math.pi, math.nextafter(math.pi, 0.0)] if j.continuous else np.radians([j.min_deg, j.max_deg])
-                         for j in self.joints], dtype=float)
+        return np.radians([[j.min_deg, j.max_deg] for j in self.joints])
+
+    @property
+    def continuous(self) -> np.ndarray:
+        """Per joint: no limits, one configuration per solution (``multiplicity`` counts it so)."""
+        return np.array([j.continuous for j in self.joints], dtype=bool)
 
     @property
     def offsets_rad(self) -> np.ndarray:

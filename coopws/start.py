@@ -19,12 +19,12 @@ from .codegen import cache_dir, kernels_for
 from .systems import PolynomialSystem
 from .tracker import ReturnCode, TrackerOptions, chunk_count, refine_batch, track
 
-START_VERSION = "1"
+START_VERSION = "2"
 # Most total-degree paths end at singular points at infinity: stop them early (AT_INFINITY,
 # MIN_STEP at 1e-9); a lost finite solution would be found again by the monodromy loops.
 TOTAL_DEGREE_OPTIONS = TrackerOptions(initial_step=0.02, max_step=0.2, min_step=1e-9, max_steps=300, predictor_tol=1e-3,
-                                      corrector_tol=1e-6, infinity_tol=1e-5, cond_max=1e8)
-LOOP_OPTIONS = TrackerOptions(predictor_tol=1e-6, corrector_tol=1e-8, max_step=0.1, max_steps=4000, cond_max=1e8)
+                                      corrector_tol=1e-6, infinity_tol=1e-5, cond_max=1e12)
+LOOP_OPTIONS = TrackerOptions(predictor_tol=1e-6, corrector_tol=1e-8, max_step=0.1, max_steps=4000, cond_max=1e12)
 
 
 @dataclass

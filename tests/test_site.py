@@ -13,10 +13,10 @@ from urllib.parse import unquote, urlparse
 import pytest
 
 from coopws.dataset import precompute
-
-from .conftest import chromium_or_skip
 from coopws.site import build_site
 from coopws.study import load_study
+
+from .conftest import chromium_or_skip
 
 PLANAR = """
 name = "planar2"

@@ -12,7 +12,12 @@ from coopws import api
 from coopws.multiplicity import ik_counts
 from coopws.robot_files import load_robot
 from coopws.solve import Solver
-from coopws.start import TOTAL_DEGREE_OPTIONS, distinct, solve_total_degree, start_solution
+from coopws.start import (
+    TOTAL_DEGREE_OPTIONS,
+    distinct,
+    solve_total_degree,
+    start_solution,
+)
 from coopws.systems import coupled_system, ik_system
 from coopws.tracker import ReturnCode, TrackerOptions
 
