@@ -78,6 +78,27 @@ def study_run(config: Path, label: str) -> dict:
             "paths": meta["paths"], "samples": meta["samples"]}
 
 
+def general_arm_figures(figures: dict) -> None:
+    """µs per path for a general 3R arm (twists not multiples of 90°; the first random arm of the oracle tests)."""
+    from coopws.robot_files import parse_robot
+    from coopws.solve import Solver
+    from coopws.systems import ik_system
+    from tests import oracle_pieper
+    from tests.test_general_arms import arm_toml, draw_points, random_arm
+
+    rng = np.random.default_rng(1000)
+    arm = random_arm(rng)
+    robot = parse_robot(arm_toml(arm, "general3r"), "general3r.toml")
+    solver = Solver(ik_system(robot), seed=0)
+    targets = draw_points(rng, arm, oracle_pieper.fk, [r[4:6] for r in arm["rows"]], 20_000, 3)
+    solver.solve(targets[:100])
+    numba.set_num_threads(1)
+    seconds, result = timed(lambda: solver.solve(targets, retry=False))
+    figures["general3r_ik_us_per_path_1core"] = seconds / result.paths * 1e6
+    figures["general3r_ik_mean_steps"] = float(result.steps.mean())
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
 def main() -> None:
     from coopws import api
     from coopws.postfailure import decomposed
@@ -99,6 +120,8 @@ def main() -> None:
             seconds, result = timed(lambda: solver.solve(targets, retry=False))
             figures[f"{name}_ik_us_per_path_{threads}core"] = seconds / result.paths * 1e6
         figures[f"{name}_ik_mean_steps"] = float(result.steps.mean())
+
+    general_arm_figures(figures)
 
     puma = api.load_robot("puma3")
     targets = np.random.default_rng(0).uniform(-0.9, 0.9, (20_000, 3))

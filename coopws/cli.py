@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_point_args(p):
-    p.add_argument("robot", help="built-in name (see `coopws robots`) or a robot TOML file")
+    p.add_argument("robot", help="built-in name (see `coopws robots`), a robot TOML (DH table or URDF sub-chain) or a .urdf file")
     p.add_argument("coords", nargs="*", type=_coords, metavar="X Y [Z]", help="the point (negative values work)")
 
 

@@ -298,3 +298,15 @@ def test_study_finds_robot_files_beside_it(puma_files):
     study = parse_study(config, str(puma_files / "s.toml"), puma_files)
     assert study.r1.name == "puma-urdf"
     assert Path(study.robot1).name == "puma.toml"
+
+
+def test_example_arms_of_the_readme():
+    examples = Path(__file__).resolve().parents[1] / "precompute" / "arms"
+    puma, by_toml, direct = load_robot("puma3"), load_robot(examples / "puma-urdf.toml"), load_robot(examples / "puma560.urdf")
+    q = np.random.default_rng(6).uniform(-np.pi, np.pi, (200, 3))
+    for robot in (by_toml, direct):
+        np.testing.assert_allclose(robot.fk(q), puma.fk(q), atol=1e-14)
+        assert [s.label for s in robot.segments()] == ["2", "3", "tool"]
+    general = load_robot(examples / "general3r.toml")
+    point = general.fk(np.radians([20.0, -60.0, 120.0]))
+    assert api.solve_points(general, [point]).counts.m[0] >= 1
