@@ -12,7 +12,9 @@ import json
 import os
 import platform
 import shutil
+import signal
 import socket
+import sys
 import time
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -26,6 +28,8 @@ from .measures import convergence, estimate, omega_values, optimum_and_ties, wca
 from .study import Study, compute_map_unit, compute_samples_unit, map_grids, sample_points
 
 COUNTS = {"held": "m_f", "pairs": "n_pairs"}
+# test-only fault: SIGKILL this process after writing the N-th chunk's temporary file, before its rename
+KILL_BEFORE_RENAME = "COOPWS_TEST_KILL_BEFORE_RENAME"
 TABLES = ("samples", "wcap", "wf", "omega", "optimum", "maps", "convergence")
 
 
@@ -85,15 +89,28 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
         if created is not None:
             shutil.rmtree(created)  # made by this call and still empty: leave nothing behind
         raise
-    todo = [(kind, k, pts) for kind, k, pts in units(study) if not _chunk_path(directory, kind, k).exists()]
+    every = units(study)
+    todo = [(kind, k, pts) for kind, k, pts in every if not _chunk_path(directory, kind, k).exists()]
+    run = {"chunks": len(every), "chunks_reused": len(every) - len(todo)}
+    if run["chunks_reused"]:
+        print(f"coopws precompute: resuming {directory.name}: reused {run['chunks_reused']} of {run['chunks']} "
+              "finished chunks", file=sys.stderr, flush=True)
     total = sum(p.shape[0] for _, _, p in todo)
     bar = tqdm(total=total, unit="pt", disable=quiet, desc=study.name, dynamic_ncols=True)
-    stats = {"paths": 0, "failed": 0}
+    stats = {"paths": 0, "failed": 0, "written": 0}
     start_clock = time.perf_counter()
+    kill_at = int(os.environ.get(KILL_BEFORE_RENAME, 0))
+
+    def write_chunk(tmp, result):
+        with tmp.open("wb") as f:
+            np.savez(f, **result)
+        stats["written"] += 1
+        if stats["written"] == kill_at:
+            os.kill(os.getpid(), signal.SIGKILL)
 
     def store(kind, k, result):
         (directory / "chunks").mkdir(parents=True, exist_ok=True)
-        _atomic_write(_chunk_path(directory, kind, k), lambda tmp: np.savez(tmp.open("wb"), **result))
+        _atomic_write(_chunk_path(directory, kind, k), lambda tmp: write_chunk(tmp, result))
         stats["paths"] += int(result.get("paths", 0))
         stats["failed"] += sum(int(result[key].sum()) for key in ("failed1", "failed2", "failed_f", "failed_cells")
                                if key in result)
@@ -111,7 +128,7 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
     else:
         _run_dask(*dask, study, todo, store)
     bar.close()
-    _reduce(study, directory, time.perf_counter() - began)
+    _reduce(study, directory, time.perf_counter() - began, run)
     return directory
 
 
@@ -165,7 +182,7 @@ def _load_chunks(directory: Path, kind: str) -> dict[str, np.ndarray]:
     return stacked
 
 
-def _reduce(study: Study, directory: Path, seconds: float) -> None:
+def _reduce(study: Study, directory: Path, seconds: float, run: dict) -> None:
     from . import api
     from .systems import ik_system
 
@@ -265,6 +282,7 @@ def _reduce(study: Study, directory: Path, seconds: float) -> None:
                          "maps_robot2": int(maps_data["failed_cells"].sum()) if maps_data else 0},
         "versions": {pkg: _version(pkg) for pkg in ("coopws", "numpy", "numba", "sympy", "scipy", "pandas", "pyarrow")},
         "timings": {"wall_seconds": seconds, "chunk_seconds": chunk_seconds},
+        "run": run,  # how this run came about (chunks reused from an earlier, interrupted run)
         "host": {"hostname": socket.gethostname(), "platform": platform.platform(), "cpus": os.cpu_count()},
     }
     _atomic_write(directory / "metadata.json", lambda tmp: tmp.write_text(json.dumps(meta, indent=1)))

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from coopws import api
-from coopws.dataset import TABLES, load_dataset, precompute
+from coopws.dataset import KILL_BEFORE_RENAME, TABLES, load_dataset, precompute
 from coopws.errors import InputError
 from coopws.measures import estimate, optimum_and_ties
 from coopws.robots import load_robot
@@ -50,7 +50,7 @@ def _same_dataset(a: Path, b: Path):
     meta_b, tables_b = load_dataset(b)
     for name in TABLES:
         pd.testing.assert_frame_equal(tables_a[name], tables_b[name], check_exact=True)
-    for key in ("timings", "host"):
+    for key in ("timings", "host", "run"):  # how and where it ran, not what it computed
         meta_a.pop(key), meta_b.pop(key)
     for system in meta_a["systems"] + meta_b["systems"]:
         system["start_stats"].pop("seconds", None)
@@ -151,22 +151,70 @@ def test_measures_and_ties_are_consistent():
     assert abs(v - 16 * base.mean()) < 1e-12 and abs(s - 16 * base.std(ddof=1) / np.sqrt(5000)) < 1e-12
 
 
-def test_resume_after_kill_matches_uninterrupted_run(tmp_path):
-    config = tmp_path / "tiny.toml"
-    config.write_text(_toml(SMALL))
-    reference = precompute(parse_study(SMALL), tmp_path / "ref", quiet=True)
+# 24 sample chunks and 3 map chunks: a run is seen part-way through by polling, never by a timer
+RESUMABLE = {**SMALL, "name": "resumable", "chunk_size": 50}
+
+
+@pytest.fixture(scope="module")
+def resumable(tmp_path_factory):
+    """The study's config file and its uninterrupted dataset."""
+    tmp = tmp_path_factory.mktemp("resumable")
+    config = tmp / "resumable.toml"
+    config.write_text(_toml(RESUMABLE))
+    return config, precompute(parse_study(RESUMABLE), tmp / "reference", quiet=True)
+
+
+def _finished_chunks(directory: Path) -> list[Path]:
+    return sorted((directory / "chunks").glob("*.npz")) if (directory / "chunks").is_dir() else []
+
+
+def _rerun_reuses(config: Path, out: Path, reference: Path, finished: dict) -> None:
+    """A rerun says on stderr and in metadata.json that it reused ``finished``, leaves those files
+    as they were, and ends with the uninterrupted run's dataset."""
+    rerun = subprocess.run([COOPWS, "precompute", str(config), "--out", str(out), "--quiet"], capture_output=True,
+                           text=True, check=True)
+    total = len(_finished_chunks(reference))
+    assert f"reused {len(finished)} of {total} finished chunks" in rerun.stderr
+    meta = json.loads((out / reference.name / "metadata.json").read_text())
+    assert meta["run"] == {"chunks": total, "chunks_reused": len(finished)}
+    for path, (data, mtime) in finished.items():
+        assert path.read_bytes() == data and path.stat().st_mtime_ns == mtime, path
+    _same_dataset(reference, out / reference.name)
+
+
+def test_resume_after_kill_reuses_the_finished_chunks(tmp_path, resumable):
+    config, reference = resumable
     out = tmp_path / "killed"
+    directory = out / reference.name
     proc = subprocess.Popen([COOPWS, "precompute", str(config), "--out", str(out), "--quiet"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    chunks = out / reference.name / "chunks"
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list(chunks.glob("samples_*.npz"))) < 1:
-        time.sleep(0.05)
+    deadline = time.time() + 300
+    while len(_finished_chunks(directory)) < 2:
+        assert proc.poll() is None, "the run ended before two chunks were seen"
+        assert time.time() < deadline, "no two finished chunks within 300 s"
+        time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert not (out / reference.name / "metadata.json").exists()
-    subprocess.run([COOPWS, "precompute", str(config), "--out", str(out), "--quiet"], check=True, capture_output=True)
-    _same_dataset(reference, out / reference.name)
+    assert not (directory / "metadata.json").exists()
+    finished = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in _finished_chunks(directory)}
+    assert 2 <= len(finished) < len(_finished_chunks(reference))
+    _rerun_reuses(config, out, reference, finished)
+
+
+def test_kill_between_temporary_write_and_rename_leaves_nothing_finished(tmp_path, resumable):
+    """The test-only hook kills the run after the third chunk's temporary file is complete, before its
+    rename: two chunks are finished, the third exists only as a temporary file, and a rerun reads
+    just the two."""
+    config, reference = resumable
+    out = tmp_path / "torn"
+    proc = subprocess.run([COOPWS, "precompute", str(config), "--out", str(out), "--quiet"], capture_output=True,
+                          env={**os.environ, KILL_BEFORE_RENAME: "3"})
+    assert proc.returncode == -signal.SIGKILL
+    chunks = out / reference.name / "chunks"
+    assert [p.name for p in _finished_chunks(out / reference.name)] == ["samples_00000.npz", "samples_00001.npz"]
+    assert [p.name.split(".tmp")[0] for p in chunks.glob(".*.tmp*")] == [".samples_00002.npz"]
+    finished = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in _finished_chunks(out / reference.name)}
+    _rerun_reuses(config, out, reference, finished)
 
 
 @pytest.mark.slow
