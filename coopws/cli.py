@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .errors import InputError
+from .errors import InputError, RunFault
 
 
 class _Parser(argparse.ArgumentParser):
@@ -275,6 +275,9 @@ def main(argv=None) -> int:
     except InputError as exc:
         print(f"coopws: error: {exc}", file=sys.stderr)
         return 2
+    except RunFault as exc:
+        print(f"coopws: error: {exc}", file=sys.stderr)
+        return 1
     except BrokenPipeError:
         return 0
     return 0

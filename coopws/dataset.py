@@ -9,6 +9,7 @@ dataset does not depend on how (or where, or in how many runs) the units were co
 from __future__ import annotations
 
 import json
+import logging
 import os
 import platform
 import shutil
@@ -23,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from . import __version__
-from .errors import InputError
+from .errors import InputError, RunFault
 from .measures import convergence, estimate, omega_values, optimum_and_ties, wcap_values
 from .study import Study, compute_map_unit, compute_samples_unit, map_grids, sample_points
 
@@ -126,7 +127,7 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
         for kind, k, pts in todo:
             store(kind, k, run_unit(study, kind, pts))
     else:
-        _run_dask(*dask, study, todo, store)
+        _run_dask(*dask, study, todo, store, directory)
     bar.close()
     _reduce(study, directory, time.perf_counter() - began, run)
     return directory
@@ -150,19 +151,31 @@ def _connect(scheduler: str, workers: int | None):
                                dashboard_address=None)
         return Client(cluster), cluster
     try:
-        return Client(scheduler, timeout="10s"), None
+        client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError("--scheduler", scheduler, f"cannot reach the Dask scheduler ({exc.__class__.__name__})") from None
+    # a lost scheduler is reported by one line (RunFault), not by the client's logged tracebacks
+    for handler in logging.getLogger("distributed").handlers:
+        handler.setLevel(logging.CRITICAL)
+    return client, None
 
 
-def _run_dask(client, cluster, study, todo, store) -> None:
+def _run_dask(client, cluster, study, todo, store, directory) -> None:
+    from concurrent.futures import CancelledError
+
     from dask.distributed import as_completed
+    from distributed.scheduler import KilledWorker
 
     try:
         futures = {client.submit(run_unit, study, kind, pts, pure=False): (kind, k) for kind, k, pts in todo}
         for future in as_completed(futures):
             kind, k = futures[future]
-            store(kind, k, future.result())
+            try:
+                result = future.result()
+            except (OSError, TimeoutError, CancelledError, KilledWorker) as exc:  # OSError: the comm broke
+                raise RunFault(f"the Dask run broke off ({exc.__class__.__name__}: lost the scheduler or too many "
+                               f"workers); the finished chunks are kept in {directory}: rerun to resume") from None
+            store(kind, k, result)
     finally:
         client.close()
         if cluster is not None:

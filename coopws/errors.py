@@ -1,4 +1,4 @@
-"""The one error type users see: bad input, reported as one line naming the field and the value."""
+"""The error types users see, each reported as one line: bad input (exit 2) and a fault during a run (exit 1)."""
 
 
 class InputError(ValueError):
@@ -12,3 +12,7 @@ class InputError(ValueError):
         self.where, self.value, self.problem = where, value, problem
         got = "" if value is None else f" (got {value!r})"
         super().__init__(f"{where}: {problem}{got}")
+
+
+class RunFault(RuntimeError):
+    """A run broke off through no fault of the input (e.g. the Dask scheduler was lost): exit 1."""
