@@ -16,10 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .codegen import cache_dir, kernels_for
+from .sourcedigest import source_digest
 from .systems import PolynomialSystem
 from .tracker import ReturnCode, TrackerOptions, chunk_count, refine_batch, track
 
-START_VERSION = "1"
+# the code a start solve runs (besides the system itself, in its digest): a change there is a new solve
+START_MODULES = ("start", "tracker", "codegen")
 # Most total-degree paths end at singular points at infinity: stop them early (AT_INFINITY,
 # MIN_STEP at 1e-9); a lost finite solution would be found again by the monodromy loops.
 TOTAL_DEGREE_OPTIONS = TrackerOptions(initial_step=0.02, max_step=0.2, min_step=1e-9, max_steps=300, predictor_tol=1e-3,
@@ -134,8 +136,11 @@ def monodromy_complete(system: PolynomialSystem, p_star: np.ndarray, solutions: 
 
 
 def start_solution(system: PolynomialSystem, seed: int = 0, use_cache: bool = True) -> StartSolution:
-    """The start solutions of ``system`` at the seed's p*, from the disk cache when present."""
-    path = cache_dir() / "starts" / f"{system.digest}_seed{seed}_v{START_VERSION}.npz"
+    """The start solutions of ``system`` at the seed's p*, from the disk cache when present.
+
+    Keyed by the system's content, the seed and the code that solves (``START_MODULES``: start,
+    tracker, codegen)."""
+    path = cache_dir() / "starts" / f"{system.digest}_seed{seed}_{source_digest(START_MODULES)}.npz"
     if use_cache and path.exists():
         with np.load(path) as z:
             return StartSolution(system.digest, seed, z["p_star"], z["solutions"], json.loads(str(z["stats"])))

@@ -6,23 +6,20 @@ process, a Dask cluster) and a killed run resumes from the units already written
 """
 from __future__ import annotations
 
-import ast
 import hashlib
 import json
 import math
 import tomllib
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
-from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .codegen import CODEGEN_VERSION
 from .errors import InputError
 from .robots import Robot, load_robot
-from .start import START_VERSION
+from .sourcedigest import PACKAGE, source_digest
 from .tracker import TrackerOptions
 
 _KEYS = {"name", "robot1", "robot2", "yaw2_deg", "box", "samples", "seed", "sampler", "replicates", "chunk_size",
@@ -35,20 +32,10 @@ DATA_MODULES = ("robots", "systems", "codegen", "tracker", "start", "solve", "mu
                 "measures", "study", "dataset")
 
 
-@cache
-def code_digest(package: Path = Path(__file__).parent) -> str:
-    """A digest of the data modules' code (their syntax trees without docstrings): a dataset made by
-    other numerics gets another name, while edits to comments and docstrings keep it."""
-    h = hashlib.sha256()
-    for name in DATA_MODULES:
-        tree = ast.parse((package / f"{name}.py").read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            body = getattr(node, "body", None)
-            if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
-                    and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
-                node.body = body[1:] or [ast.Pass()]
-        h.update(ast.dump(tree).encode())
-    return h.hexdigest()[:16]
+def code_digest(package: Path = PACKAGE) -> str:
+    """A digest of the data modules' code, docstrings aside: a dataset made by other numerics gets
+    another name, while edits to comments and docstrings keep it."""
+    return source_digest(DATA_MODULES, package)
 
 
 @dataclass(frozen=True)
@@ -99,8 +86,7 @@ class Study:
         data["robot1_model"] = self.r1.digest_fields()
         data["robot2_model"] = self.r2.digest_fields()
         data["coopws"] = __version__
-        data["numerics"] = {"codegen": CODEGEN_VERSION, "start": START_VERSION, "tracker": asdict(TrackerOptions()),
-                            "code": code_digest()}
+        data["numerics"] = {"tracker": asdict(TrackerOptions()), "code": code_digest()}
         return data
 
     @property

@@ -1,0 +1,40 @@
+"""Kernel and start-solution caches are keyed by content: the system and the code that made them."""
+import shutil
+from pathlib import Path
+
+import pytest
+
+from coopws import codegen, start
+from coopws.codegen import KERNEL_MODULES, cache_dir, kernels_for
+from coopws.robots import load_robot
+from coopws.sourcedigest import PACKAGE, source_digest
+from coopws.start import START_MODULES, start_solution
+from coopws.systems import ik_system
+
+
+@pytest.mark.parametrize("module, code_edit", [("codegen", ("repr(float(expr))", "repr(float(expr) + 0.0)")),
+                                               ("tracker", ("\nimport ", "\nimport math as _edited\nimport ")),
+                                               ("start", ("max_steps=300", "max_steps=301"))])
+def test_a_code_edit_changes_the_cache_key_and_a_docstring_edit_does_not(tmp_path, module, code_edit):
+    for name in ("docs", "code"):
+        shutil.copytree(PACKAGE, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+    source = (PACKAGE / f"{module}.py").read_text()
+    old, new = code_edit
+    assert source.count(old) >= 1 and source.startswith('"""')
+    (tmp_path / "docs" / f"{module}.py").write_text('"""Edited. ' + source[3:])
+    (tmp_path / "code" / f"{module}.py").write_text(source.replace(old, new, 1))
+    keys = {"kernels": KERNEL_MODULES, "starts": START_MODULES}
+    for cache, modules in keys.items():
+        here = source_digest(modules)
+        assert source_digest(modules, tmp_path / "docs") == here
+        assert (source_digest(modules, tmp_path / "code") != here) == (module in modules), (cache, module)
+
+
+def test_the_cache_files_are_named_by_system_and_code():
+    system = ik_system(load_robot("planar2"))
+    assert kernels_for(system).path == cache_dir() / "kernels" / f"k_{system.digest}_{source_digest(KERNEL_MODULES)}.py"
+    start_solution(system, seed=0)
+    assert (cache_dir() / "starts" / f"{system.digest}_seed0_{source_digest(START_MODULES)}.npz").is_file()
+    # no hand-bumped version constants left to forget
+    assert not hasattr(codegen, "CODEGEN_VERSION") and not hasattr(start, "START_VERSION")
+    assert source_digest(KERNEL_MODULES) in Path(kernels_for(system).path).read_text().splitlines()[0]
