@@ -135,11 +135,16 @@ def read_points(path: Path, dim: int) -> np.ndarray:
     missing = [c for c in cols if c not in frame.columns]
     if missing:
         raise InputError(f"--points {path}: column", missing[0], f"is missing; needs columns {', '.join(cols)}")
+    extra = [c for c in ("x", "y", "z")[dim:] if c in frame.columns]
+    if extra:  # a 3D file given to a planar arm: refuse rather than drop a coordinate
+        raise InputError(f"--points {path}: column", extra[0], f"the robot works in {dim}D; needs columns {', '.join(cols)}")
     values = frame[cols].apply(pd.to_numeric, errors="coerce").to_numpy(float)
-    bad = ~np.isfinite(values).all(axis=1)
+    bad = ~np.isfinite(values)
     if bad.any():
-        row = int(np.argmax(bad))
-        raise InputError(f"--points {path}: row {row + 1}", frame.iloc[row][cols].tolist(), "coordinates must be finite numbers")
+        row, col = np.argwhere(bad)[0]
+        raw = frame.iloc[row][cols[col]]
+        raise InputError(f"--points {path}: row {row + 1}, column {cols[col]}", raw.item() if hasattr(raw, "item") else raw,
+                         "must be a finite number")
     return values
 
 
@@ -160,6 +165,7 @@ def cmd_solve(args) -> None:
     from .multiplicity import all_representatives
 
     robot = api.load_robot(args.robot)
+    api.ik_system(robot)  # the robot's own errors (joint count) before those of the points
     if args.points is not None:
         if args.coords:
             raise InputError("coords", args.coords, "give either a point or --points, not both")
@@ -179,7 +185,7 @@ def cmd_solve(args) -> None:
             _emit(record, args.json)
         return
     delta, a, segment = case
-    robot2 = api.load_robot(args.robot2) if args.robot2 else robot
+    robot2 = _robot2(args, robot)
     if args.method == "coupled":
         _solve_coupled(args, robot, robot2, points, delta, a, segment)
     else:
@@ -232,6 +238,18 @@ def _solve_coupled(args, robot, robot2, points, delta, a, segment) -> None:
         _emit({"method": "coupled", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
                "n_pairs": int(res.n_pairs[t]), "paths": int(res.real.shape[1]), "failed_paths": int(res.failed[t]),
                "robot1": robot1_list, "configurations": pairs}, args.json)
+
+
+def _robot2(args, robot):
+    """--robot2 (default: robot 1), its errors named by the option."""
+    from . import api
+
+    if not args.robot2:
+        return robot
+    try:
+        return api.load_robot(args.robot2)
+    except InputError as exc:
+        raise InputError("--robot2", exc.value, exc.problem) from None
 
 
 def cmd_view(args) -> None:

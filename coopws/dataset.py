@@ -344,7 +344,9 @@ def load_dataset(path) -> tuple[dict, dict[str, pd.DataFrame]]:
     path = Path(path)
     meta_path = path / "metadata.json"
     if not meta_path.is_file():
-        raise InputError("dataset", str(path), "not a finished coopws dataset (no metadata.json)")
+        if (path / "chunks").is_dir():
+            raise InputError("dataset", str(path), "unfinished (chunks but no metadata.json yet): rerun coopws precompute")
+        raise InputError("dataset", str(path), "not a coopws dataset (no metadata.json)")
     try:
         meta = json.loads(meta_path.read_text())
         tables = {name: pd.read_parquet(path / f"{name}.parquet") for name in TABLES}

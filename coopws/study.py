@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
@@ -27,6 +28,7 @@ _KEYS = {"name", "robot1", "robot2", "yaw2_deg", "box", "samples", "seed", "samp
 _MAP_KEYS = {"resolution", "slices", "cells"}
 _CELL_KEYS = {"delta", "a", "segment", "yaw2_deg"}
 PLANES = ("x=0", "y=0", "z=0")
+NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]*"  # a study's name starts its dataset's directory name
 # the modules a dataset's content depends on (robot model to tables); the viewer, site and CLI are not
 DATA_MODULES = ("robots", "systems", "codegen", "tracker", "start", "solve", "multiplicity", "postfailure",
                 "measures", "study", "dataset")
@@ -162,8 +164,8 @@ def parse_study(data: dict, filename: str = "study") -> Study:
         if key not in data:
             raise InputError(where(key), None, "is missing")
     name = data["name"]
-    if not isinstance(name, str) or not name.replace("-", "").replace("_", "").isalnum():
-        raise InputError(where("name"), name, "must be a name of letters, digits, - and _")
+    if not isinstance(name, str) or not re.fullmatch(NAME_PATTERN, name, flags=re.ASCII):
+        raise InputError(where("name"), name, f"must match {NAME_PATTERN} (ASCII letters, digits, '.', '_', '-')")
     try:
         r1 = load_robot(data["robot1"])
         r2 = load_robot(data.get("robot2", data["robot1"]))
@@ -208,8 +210,9 @@ def parse_study(data: dict, filename: str = "study") -> Study:
         samples = per * replicates
     deltas = _grid(data["delta"], where("delta"))
     a_values = _grid(data["a"], where("a"))
-    if any(not 0.0 <= v <= 1.0 for v in a_values):
-        raise InputError(where("a"), list(a_values), "grasp positions must lie in [0, 1]")
+    outside = [v for v in a_values if not 0.0 <= v <= 1.0]
+    if outside:
+        raise InputError(where("a"), outside[0], "grasp positions must lie in [0, 1]")
     graspable = [s.label for s in r1.segments()]
     segments = data.get("segments", graspable)
     if not isinstance(segments, list) or not segments:
@@ -234,7 +237,9 @@ def parse_study(data: dict, filename: str = "study") -> Study:
         raise InputError(where("maps.slices"), slices, f"must be a list of planes ({', '.join(PLANES)})")
     slices = tuple(slices)
     for s in slices:
-        if s not in PLANES or r1.planar:
+        if r1.planar:
+            raise InputError(where("maps.slices"), s, f"{r1.name} is planar: its map is the xy box, it has no slice planes")
+        if s not in PLANES:
             raise InputError(where("maps.slices"), s, f"slices are {', '.join(PLANES)} (spatial arms only)")
     cells = []
     if not isinstance(maps.get("cells", []), list):

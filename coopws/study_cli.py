@@ -70,6 +70,10 @@ def _box(text, robot):
     return [values[i : i + 2] for i in range(0, len(values), 2)]
 
 
+_MEASURE_OPTIONS = {"box": "--box", "replicates": "--replicates", "samples": "--samples", "robot1/robot2": "--robot2",
+                    "robot2": "--robot2", "segments": "--segment", "a": "--a"}
+
+
 def cmd_measure(args) -> None:
     from .cli import failure_case
     from .dataset import precompute
@@ -89,7 +93,11 @@ def cmd_measure(args) -> None:
         config["robot2"] = args.robot2
     if args.replicates is not None:
         config["replicates"] = args.replicates
-    study = parse_study(config, "measure")
+    try:
+        study = parse_study(config, "measure")
+    except InputError as exc:  # name the option, not the config key it became
+        key = exc.where.removeprefix("measure: ")
+        raise InputError(_MEASURE_OPTIONS.get(key, exc.where), exc.value, exc.problem) from None
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
