@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -301,8 +302,9 @@ OURS_TABLE2_WF_1E6 = {(2.936, 0.076): (1.971, 0.0056), (2.936, 0.406): (2.663, 0
 def test_table2_all_nine_rows(tmp_path):
     """|Wf| (held count, ψ = 180°) against the paper's 10^4-sample values (their SE ≈ 0.06-0.12).
 
-    δ = 0.276 and 1.606 agree with the paper. δ = 2.936 does not: there we check our own 10^6-sample
-    values and that the deficit against the paper (2-3 of its SE, README) is still there."""
+    δ = 0.276 and 1.606 agree with the paper and are asserted against it. δ = 2.936 does not: those
+    rows are asserted against our own 10^6-sample values, and their difference to the paper is
+    reported (a warning in the summary), not asserted: a fix that made them agree must not fail."""
     config = {**SMALL, "name": "table2", "samples": 100_000, "seed": 5, "chunk_size": 50_000,
               "delta": [0.276, 1.606, 2.936], "a": [0.076, 0.406, 0.736], "segments": ["2"], "lam": ["1/3"],
               "maps": {"resolution": 2}}
@@ -314,7 +316,9 @@ def test_table2_all_nine_rows(tmp_path):
         if (delta, a) in OURS_TABLE2_WF_1E6:
             ours, ours_se = OURS_TABLE2_WF_1E6[delta, a]
             assert abs(row["wf"] - ours) < 3 * np.hypot(ours_se, row["wf_se"]), (delta, a, row["wf"], ours)
-            assert paper - row["wf"] > 1.5 * paper_se, (delta, a, row["wf"], paper)
+            warnings.warn(f"Table 2 δ = {delta}, a = {a}: |Wf| = {row['wf']:.3f} ± {row['wf_se']:.3f}, paper {paper} "
+                          f"(difference {row['wf'] - paper:+.3f} = {(row['wf'] - paper) / paper_se:+.1f} of its SE)",
+                          stacklevel=1)
             continue
         assert abs(row["wf"] - paper) < 3 * np.hypot(paper_se, row["wf_se"]), (delta, a, row["wf"], paper)
         assert abs(row["wf"] / paper - 1) < 0.03
