@@ -141,6 +141,19 @@ def to_base2(points: np.ndarray, delta: float, yaw_deg: float) -> np.ndarray:
     return (homog @ np.linalg.inv(T).T)[..., :3]
 
 
+def from_base2(points: np.ndarray, delta: float, yaw_deg: float) -> np.ndarray:
+    """Points (..., 3) of robot 2's base frame in the world: T · P with T = Tx(δ)·Rz(ψ)."""
+    T = _t(delta) @ _rz(np.radians(yaw_deg))
+    homog = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
+    return (homog @ T.T)[..., :3]
+
+
+def grasp_point(robot: str, q: np.ndarray, segment: str, a: float) -> np.ndarray:
+    kin = kinematics(robot, q)
+    start, end, _ = SEGMENTS[robot][segment]
+    return kin[start] + a * (kin[end] - kin[start])
+
+
 def post_failure(robot: str, points: np.ndarray, delta: float, a: float, segment: str, yaw_deg: float):
     """(m_f, n_pairs, margin) at points Q (T, dim) for robot 2 = robot 1 grasping ``segment`` at a.
 

@@ -3,7 +3,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from . import oracles
 
 COOPWS = [str(Path(sys.executable).with_name("coopws"))]
 
@@ -25,11 +28,14 @@ def test_solve_json_single_point_with_negative_coordinates():
     record = json.loads(run("solve", "puma3", "-0.3", "0.2", "-0.1", "--json").stdout)
     assert record["robot"] == "puma3" and record["point"] == [-0.3, 0.2, -0.1]
     assert record["paths"] == 4 and record["failed_paths"] == 0
-    assert record["n_real"] == len(record["configurations"])
-    assert record["m"] == sum(c["within_limits"] for c in record["configurations"])
+    assert record["n_real"] == len(record["configurations"]) == 4  # the closed form: 4 real solutions, 1 in limits
+    assert record["m"] == sum(c["within_limits"] for c in record["configurations"]) == 1
     for c in record["configurations"]:
         assert set(c) == {"joints_deg", "real", "within_limits", "residual", "max_imag"}
         assert c["residual"] < 1e-12 and c["max_imag"] <= 1e-8
+        q = np.radians(c["joints_deg"])
+        np.testing.assert_allclose(oracles.fk("puma3", q), [-0.3, 0.2, -0.1], atol=1e-9)
+        assert c["within_limits"] == bool(oracles.representatives(q, oracles.LIMITS_DEG["puma3"]))
 
 
 def test_solve_points_csv_keeps_row_order(tmp_path):
@@ -45,9 +51,18 @@ def test_solve_post_failure(method):
     args = ["solve", "planar2", "1.2", "0.5", "--delta", "1.606", "--a", "0.406", "--segment", "2", "--method", method, "--json"]
     record = json.loads(run(*args).stdout)
     assert record["method"] == method
+    expected = oracles.post_failure("planar2", np.array([[1.2, 0.5]]), 1.606, 0.406, "2", 180.0)
+    assert (record["m_f"], record["n_pairs"]) == (expected[0][0], expected[1][0]) == (1, 2)
     assert record["n_pairs"] == sum(c["within_limits"] for c in record["configurations"])
     assert record["m_f"] == sum(r["held"] for r in record["robot1"])
     assert record["paths"] == (4 if method == "coupled" else 2 + 2 * len(record["robot1"]))
+    for c in record["configurations"]:  # each pair: robot 1 at the point, robot 2's tip at robot 1's grasp point
+        q1, q2 = np.radians(c["joints_deg"]), np.radians(c["joints2_deg"])
+        np.testing.assert_allclose(oracles.fk("planar2", q1), [1.2, 0.5], atol=1e-9)
+        grasp = oracles.grasp_point("planar2", q1, "2", 0.406)
+        np.testing.assert_allclose(c["grasp_point"], grasp[:2], atol=1e-9)
+        tip2 = oracles.from_base2(oracles.kinematics("planar2", q2)["ee"], 1.606, 180.0)
+        np.testing.assert_allclose(tip2, grasp, atol=1e-9)
 
 
 @pytest.mark.parametrize("method", ["decomposed", "coupled"])
@@ -73,7 +88,9 @@ def test_methods_agree_on_the_cli():
     base = ["solve", "puma3", "0.2", "0.4", "0.1", "--delta", "0.9", "--a", "0.5", "--segment", "3", "--json"]
     dec = json.loads(run(*base).stdout)
     cou = json.loads(run(*base, "--method", "coupled").stdout)
-    assert (dec["m_f"], dec["n_pairs"]) == (cou["m_f"], cou["n_pairs"])
+    expected = oracles.post_failure("puma3", np.array([[0.2, 0.4, 0.1]]), 0.9, 0.5, "3", 180.0)
+    assert (dec["m_f"], dec["n_pairs"]) == (cou["m_f"], cou["n_pairs"]) == (expected[0][0], expected[1][0])
+    assert dec["n_pairs"] > 0
 
 
 @pytest.mark.parametrize(

@@ -16,9 +16,9 @@ import pytest
 
 from coopws import cli, viewer
 from coopws.errors import InputError
-from coopws.postfailure import from_robot2_frame
 from coopws.robots import load_robot
 
+from . import oracles
 from .conftest import chromium_or_skip
 
 COOPWS = str(Path(sys.executable).with_name("coopws"))
@@ -51,18 +51,19 @@ def port_is_free(port: int) -> bool:
 
 
 def expected_midpoints(robot, entry, case) -> np.ndarray:
-    """Link midpoints of one `coopws solve` entry, from its joint angles alone."""
+    """Link midpoints of one `coopws solve` entry, from its joint angles by the oracle's own FK
+    (tests/oracles.py: its own transforms and robot-2 base pose, nothing of the viewer's)."""
     arms = [(np.radians(entry["joints_deg"]), None)]
     if case is not None:
         arms.append((np.radians(entry["joints2_deg"]), case[0]))
     mids = []
     for q, delta in arms:
-        pts = viewer.arm_polyline(robot, q)
+        kin = oracles.kinematics(robot.name, q)
+        pts = np.array([np.zeros(3)] + [kin[k] for k in sorted(k for k in kin if k[0] == "A")] + [kin["ee"]])
         if delta is not None:
-            pts = from_robot2_frame(pts, delta, 180.0)
-        pts = viewer.lift3(pts)
-        mids.append(((pts[:-1] + pts[1:]) / 2)[viewer.link_mask(robot)])
-    return np.vstack(mids)
+            pts = oracles.from_base2(pts, delta, 180.0)
+        mids += [(p0 + p1) / 2 for p0, p1 in zip(pts[:-1], pts[1:]) if np.linalg.norm(p1 - p0) > 1e-12]
+    return np.array(mids)
 
 
 def assert_scene_matches_solve(app, robot, record, case):
