@@ -9,10 +9,13 @@ dataset does not depend on how (or where, or in how many runs) the units were co
 from __future__ import annotations
 
 import json
+import logging
 import os
 import platform
 import shutil
+import signal
 import socket
+import sys
 import time
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -21,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from . import __version__
-from .errors import InputError
+from .errors import InputError, RunFault
 from .measures import convergence, estimate, omega_values, optimum_and_ties, wcap_values
 from .robot_files import robot_to_dict
 from .study import (
@@ -33,6 +36,8 @@ from .study import (
 )
 
 COUNTS = {"held": "m_f", "pairs": "n_pairs"}
+# test-only fault: SIGKILL this process after writing the N-th chunk's temporary file, before its rename
+KILL_BEFORE_RENAME = "COOPWS_TEST_KILL_BEFORE_RENAME"
 TABLES = ("samples", "wcap", "wf", "omega", "optimum", "maps", "convergence")
 
 
@@ -92,15 +97,28 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
         if created is not None:
             shutil.rmtree(created)  # made by this call and still empty: leave nothing behind
         raise
-    todo = [(kind, k, pts) for kind, k, pts in units(study) if not _chunk_path(directory, kind, k).exists()]
+    every = units(study)
+    todo = [(kind, k, pts) for kind, k, pts in every if not _chunk_path(directory, kind, k).exists()]
+    run = {"chunks": len(every), "chunks_reused": len(every) - len(todo)}
+    if run["chunks_reused"]:
+        print(f"coopws precompute: resuming {directory.name}: reused {run['chunks_reused']} of {run['chunks']} "
+              "finished chunks", file=sys.stderr, flush=True)
     total = sum(p.shape[0] for _, _, p in todo)
     bar = tqdm(total=total, unit="pt", disable=quiet, desc=study.name, dynamic_ncols=True)
-    stats = {"paths": 0, "failed": 0}
+    stats = {"paths": 0, "failed": 0, "written": 0}
     start_clock = time.perf_counter()
+    kill_at = int(os.environ.get(KILL_BEFORE_RENAME, 0))
+
+    def write_chunk(tmp, result):
+        with tmp.open("wb") as f:
+            np.savez(f, **result)
+        stats["written"] += 1
+        if stats["written"] == kill_at:
+            os.kill(os.getpid(), signal.SIGKILL)
 
     def store(kind, k, result):
         (directory / "chunks").mkdir(parents=True, exist_ok=True)
-        _atomic_write(_chunk_path(directory, kind, k), lambda tmp: np.savez(tmp.open("wb"), **result))
+        _atomic_write(_chunk_path(directory, kind, k), lambda tmp: write_chunk(tmp, result))
         stats["paths"] += int(result.get("paths", 0))
         stats["failed"] += sum(int(result[key].sum()) for key in ("failed1", "failed2", "failed_f", "failed_cells")
                                if key in result)
@@ -116,9 +134,9 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
         for kind, k, pts in todo:
             store(kind, k, run_unit(study, kind, pts))
     else:
-        _run_dask(*dask, study, todo, store)
+        _run_dask(*dask, study, todo, store, directory)
     bar.close()
-    _reduce(study, directory, time.perf_counter() - began)
+    _reduce(study, directory, time.perf_counter() - began, run)
     return directory
 
 
@@ -140,19 +158,31 @@ def _connect(scheduler: str, workers: int | None):
                                dashboard_address=None)
         return Client(cluster), cluster
     try:
-        return Client(scheduler, timeout="10s"), None
+        client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError("--scheduler", scheduler, f"cannot reach the Dask scheduler ({exc.__class__.__name__})") from None
+    # a lost scheduler is reported by one line (RunFault), not by the client's logged tracebacks
+    for handler in logging.getLogger("distributed").handlers:
+        handler.setLevel(logging.CRITICAL)
+    return client, None
 
 
-def _run_dask(client, cluster, study, todo, store) -> None:
+def _run_dask(client, cluster, study, todo, store, directory) -> None:
+    from concurrent.futures import CancelledError
+
     from dask.distributed import as_completed
+    from distributed.scheduler import KilledWorker
 
     try:
         futures = {client.submit(run_unit, study, kind, pts, pure=False): (kind, k) for kind, k, pts in todo}
         for future in as_completed(futures):
             kind, k = futures[future]
-            store(kind, k, future.result())
+            try:
+                result = future.result()
+            except (OSError, TimeoutError, CancelledError, KilledWorker) as exc:  # OSError: the comm broke
+                raise RunFault(f"the Dask run broke off ({exc.__class__.__name__}: lost the scheduler or too many "
+                               f"workers); the finished chunks are kept in {directory}: rerun to resume") from None
+            store(kind, k, result)
     finally:
         client.close()
         if cluster is not None:
@@ -172,7 +202,7 @@ def _load_chunks(directory: Path, kind: str) -> dict[str, np.ndarray]:
     return stacked
 
 
-def _reduce(study: Study, directory: Path, seconds: float) -> None:
+def _reduce(study: Study, directory: Path, seconds: float, run: dict) -> None:
     from . import api
     from .systems import ik_system
 
@@ -273,6 +303,7 @@ def _reduce(study: Study, directory: Path, seconds: float) -> None:
                          "maps_robot2": int(maps_data["failed_cells"].sum()) if maps_data else 0},
         "versions": {pkg: _version(pkg) for pkg in ("coopws", "numpy", "numba", "sympy", "scipy", "pandas", "pyarrow")},
         "timings": {"wall_seconds": seconds, "chunk_seconds": chunk_seconds},
+        "run": run,  # how this run came about (chunks reused from an earlier, interrupted run)
         "host": {"hostname": socket.gethostname(), "platform": platform.platform(), "cpus": os.cpu_count()},
     }
     _atomic_write(directory / "metadata.json", lambda tmp: tmp.write_text(json.dumps(meta, indent=1)))
@@ -321,7 +352,9 @@ def load_dataset(path) -> tuple[dict, dict[str, pd.DataFrame]]:
     path = Path(path)
     meta_path = path / "metadata.json"
     if not meta_path.is_file():
-        raise InputError("dataset", str(path), "not a finished coopws dataset (no metadata.json)")
+        if (path / "chunks").is_dir():
+            raise InputError("dataset", str(path), "unfinished (chunks but no metadata.json yet): rerun coopws precompute")
+        raise InputError("dataset", str(path), "not a coopws dataset (no metadata.json)")
     try:
         meta = json.loads(meta_path.read_text())
         tables = {name: pd.read_parquet(path / f"{name}.parquet") for name in TABLES}

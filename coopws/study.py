@@ -6,24 +6,22 @@ process, a Dask cluster) and a killed run resumes from the units already written
 """
 from __future__ import annotations
 
-import ast
 import hashlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
-from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .codegen import CODEGEN_VERSION
 from .errors import InputError
 from .robot_files import builtin_names, load_robot
 from .robots import Robot
-from .start import START_VERSION
+from .sourcedigest import PACKAGE, source_digest
 from .tracker import TrackerOptions
 
 _KEYS = {"name", "robot1", "robot2", "yaw2_deg", "box", "samples", "seed", "sampler", "replicates", "chunk_size",
@@ -31,25 +29,16 @@ _KEYS = {"name", "robot1", "robot2", "yaw2_deg", "box", "samples", "seed", "samp
 _MAP_KEYS = {"resolution", "slices", "cells"}
 _CELL_KEYS = {"delta", "a", "segment", "yaw2_deg"}
 PLANES = ("x=0", "y=0", "z=0")
+NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]*"  # a study's name starts its dataset's directory name
 # the modules a dataset's content depends on (robot model to tables); the viewer, site and CLI are not
 DATA_MODULES = ("robots", "robot_files", "systems", "codegen", "tracker", "start", "solve", "multiplicity", "postfailure",
                 "measures", "study", "dataset")
 
 
-@cache
-def code_digest(package: Path = Path(__file__).parent) -> str:
-    """A digest of the data modules' code (their syntax trees without docstrings): a dataset made by
-    other numerics gets another name, while edits to comments and docstrings keep it."""
-    h = hashlib.sha256()
-    for name in DATA_MODULES:
-        tree = ast.parse((package / f"{name}.py").read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            body = getattr(node, "body", None)
-            if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
-                    and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
-                node.body = body[1:] or [ast.Pass()]
-        h.update(ast.dump(tree).encode())
-    return h.hexdigest()[:16]
+def code_digest(package: Path = PACKAGE) -> str:
+    """A digest of the data modules' code, docstrings aside: a dataset made by other numerics gets
+    another name, while edits to comments and docstrings keep it."""
+    return source_digest(DATA_MODULES, package)
 
 
 @dataclass(frozen=True)
@@ -97,8 +86,7 @@ class Study:
         data["robot1_model"] = self.r1.digest_fields()
         data["robot2_model"] = self.r2.digest_fields()
         data["coopws"] = __version__
-        data["numerics"] = {"codegen": CODEGEN_VERSION, "start": START_VERSION, "tracker": asdict(TrackerOptions()),
-                            "code": code_digest()}
+        data["numerics"] = {"tracker": asdict(TrackerOptions()), "code": code_digest()}
         return data
 
     @property
@@ -181,8 +169,8 @@ def parse_study(data: dict, filename: str = "study", folder: Path = Path(".")) -
         if key not in data:
             raise InputError(where(key), None, "is missing")
     name = data["name"]
-    if not isinstance(name, str) or not name.replace("-", "").replace("_", "").isalnum():
-        raise InputError(where("name"), name, "must be a name of letters, digits, - and _")
+    if not isinstance(name, str) or not re.fullmatch(NAME_PATTERN, name, flags=re.ASCII):
+        raise InputError(where("name"), name, f"must match {NAME_PATTERN} (ASCII letters, digits, '.', '_', '-')")
     try:
         r1 = load_robot(_robot_spec(data["robot1"], folder))
         r2 = load_robot(_robot_spec(data.get("robot2", data["robot1"]), folder))
@@ -227,8 +215,9 @@ def parse_study(data: dict, filename: str = "study", folder: Path = Path(".")) -
         samples = per * replicates
     deltas = _grid(data["delta"], where("delta"))
     a_values = _grid(data["a"], where("a"))
-    if any(not 0.0 <= v <= 1.0 for v in a_values):
-        raise InputError(where("a"), list(a_values), "grasp positions must lie in [0, 1]")
+    outside = [v for v in a_values if not 0.0 <= v <= 1.0]
+    if outside:
+        raise InputError(where("a"), outside[0], "grasp positions must lie in [0, 1]")
     graspable = [s.label for s in r1.segments()]
     segments = data.get("segments", graspable)
     if not isinstance(segments, list) or not segments:
@@ -253,7 +242,9 @@ def parse_study(data: dict, filename: str = "study", folder: Path = Path(".")) -
         raise InputError(where("maps.slices"), slices, f"must be a list of planes ({', '.join(PLANES)})")
     slices = tuple(slices)
     for s in slices:
-        if s not in PLANES or r1.planar:
+        if r1.planar:
+            raise InputError(where("maps.slices"), s, f"{r1.name} is planar: its map is the xy box, it has no slice planes")
+        if s not in PLANES:
             raise InputError(where("maps.slices"), s, f"slices are {', '.join(PLANES)} (spatial arms only)")
     cells = []
     if not isinstance(maps.get("cells", []), list):
