@@ -1,3 +1,7 @@
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -98,3 +102,26 @@ def test_bad_robot_files_name_file_row_and_field(text, needle):
     assert message.startswith("bad.toml")
     assert needle in message
     assert "\n" not in message
+
+
+def test_degenerate_chains_are_refused():
+    three_parallel = 'convention = "standard"\n' + GOOD_JOINT * 3
+    with pytest.raises(InputError, match="degenerate chain"):
+        parse_robot(three_parallel, "parallel.toml")
+
+
+def test_twists_of_any_value_solve(tmp_path):
+    """The report that opened "Any arm": twists of −60°, 15° and 80° crashed the kernel generator."""
+    rows = "".join(f"[[joints]]\nalpha_deg = {t}\na = 0.3\nd = 0.1\nmin_deg = -170.0\nmax_deg = 170.0\n" for t in (-60.0, 15.0, 80.0))
+    arm = tmp_path / "myarm.toml"
+    arm.write_text('convention = "standard"\n' + rows)
+    robot = load_robot(arm)
+    point = robot.fk(np.radians([30.0, -40.0, 50.0]))
+    proc = subprocess.run([sys.executable, "-m", "coopws.cli", "solve", str(arm), *map(str, point), "--json"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads(proc.stdout)
+    assert record["m"] >= 1 and record["failed_paths"] == 0
+    for config in record["configurations"]:
+        if config["within_limits"]:
+            np.testing.assert_allclose(robot.fk(np.radians(config["joints_deg"])), point, atol=1e-9)
