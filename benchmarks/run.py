@@ -21,17 +21,26 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
+# the SIMD extensions that matter for the tracker's double-precision arithmetic
+ISA_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512vl")
+# the tracker runs one path at a time in a scalar loop: no SIMD lanes across paths
+LANES = 1
+
+
 def machine() -> str:
-    cpu = "unknown CPU"
+    cpu, flags = "unknown CPU", set()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
+            if line.startswith("model name") and cpu == "unknown CPU":
                 cpu = line.split(":", 1)[1].strip()
-                break
+            elif line.startswith("flags") and not flags:
+                flags = set(line.split(":", 1)[1].split())
     except OSError:
         pass
-    return (f"{cpu}; {os.cpu_count()} cores; numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads); "
-            f"numpy {np.__version__}; Python {platform.python_version()}; {platform.platform()}")
+    isa = " ".join(f for f in ISA_FLAGS if f in flags) or "unknown"
+    return (f"{cpu}; ISA {isa}; tracker lanes {LANES} (scalar, one path at a time); {os.cpu_count()} cores; "
+            f"numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads); numpy {np.__version__}; "
+            f"Python {platform.python_version()}; {platform.platform()}")
 
 
 def timed(fn, repeat=3):
@@ -98,6 +107,7 @@ def main() -> None:
             numba.set_num_threads(threads)
             seconds, result = timed(lambda: solver.solve(targets, retry=False))
             figures[f"{name}_ik_us_per_path_{threads}core"] = seconds / result.paths * 1e6
+            figures[f"{name}_ik_us_per_sample_{threads}core"] = seconds / targets.shape[0] * 1e6
         figures[f"{name}_ik_mean_steps"] = float(result.steps.mean())
 
     puma = api.load_robot("puma3")
@@ -112,6 +122,9 @@ def main() -> None:
     figures["mf_samples_per_s_one_cell_reusing_m1"] = targets.shape[0] / seconds
     seconds, _ = timed(lambda: oracles.puma3(targets))
     figures["closed_form_oracle_samples_per_s"] = targets.shape[0] / seconds
+    # the same 2·10^4 targets: all solutions of one point by homotopy against the closed form
+    figures["puma_ik_us_per_sample_over_closed_form_oracle_1core"] = (
+        figures["puma_ik_us_per_sample_1core"] / (seconds / targets.shape[0] * 1e6))
 
     system = coupled_system(puma, "3", puma, 180.0)
     api.solver_for(system)  # kernels compiled and cached
@@ -142,6 +155,20 @@ def main() -> None:
     figures["bench_peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     for key, value in figures.items():
         print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    print_issue_table(figures, studies)
+
+
+def print_issue_table(figures: dict, studies: list[dict]) -> None:
+    """The figures of the tracker's speed targets (issue 10) in one block."""
+    rows = [("PUMA IK parameter homotopy, µs per path, 1 core", figures["puma_ik_us_per_path_1core"]),
+            ("planar IK, µs per path, 1 core", figures["planar_ik_us_per_path_1core"])]
+    rows += [(f"study {s['study']}, whole process, s", s["seconds"]) for s in studies]
+    rows += [("first-run compile, s", figures["first_run_compile_s"]),
+             ("PUMA IK µs per sample (all 4 paths of a point), 1 core, over the closed-form oracle's",
+              figures["puma_ik_us_per_sample_over_closed_form_oracle_1core"])]
+    print("targets (issue 10):")
+    for label, value in rows:
+        print(f"  {label}: {value:.3g}")
 
 
 if __name__ == "__main__":
