@@ -17,7 +17,7 @@ help:  ## this list
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q -e '.[test,arms]'
 	touch $(STAMP)
 
 install: $(STAMP)  ## create .venv and install coopws with its test tools

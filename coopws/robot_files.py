@@ -6,6 +6,7 @@ value. URDFs are parsed with yourdfpy (the library under ``viser.extras.ViserUrd
 from __future__ import annotations
 
 import contextlib
+import importlib.metadata
 import importlib.util
 import io
 import json
@@ -39,6 +40,7 @@ _JOINT_KEYS = {"alpha_deg", "a", "d", "offset_deg", "min_deg", "max_deg"}
 _JOINT_REQUIRED = ("alpha_deg", "a", "d", "min_deg", "max_deg")
 _TOOL_KEYS = {"alpha_deg", "a", "d", "theta_deg"}
 _SEGMENT_KEYS = {"label", "body", "start", "end"}
+EXTRA = "coopws[arms]"  # the optional extra of the built-in arms that name a package
 PARALLEL_TOL = 1e-9
 RANK_TOL = 1e-9  # σ_min / σ_max of the task Jacobian below this at random configurations: degenerate
 
@@ -295,13 +297,31 @@ def _urdf_path(data: dict, filename: str, folder: Path) -> Path:
             raise InputError(f"{filename}: urdf", rel, f"no such file ({path})")
         return path
     package = data["urdf_package"]
-    if not isinstance(package, str) or importlib.util.find_spec(package) is None:
-        raise InputError(f"{filename}: urdf_package", package, "is not installed (pip install coopws[arms] installs the "
-                         "packages the built-in arms name)")
-    path = Path(str(resources.files(package).joinpath(rel)))
+    if not isinstance(package, str) or not package:
+        raise InputError(f"{filename}: urdf_package", package, "must be the name of an installed package")
+    path = _packaged_file(package, rel, filename)
     if not path.is_file():
         raise InputError(f"{filename}: urdf", rel, f"no such file inside package {package}")
     return path
+
+
+def _packaged_file(package: str, rel: str, filename: str) -> Path:
+    """``rel`` inside an importable package, or among the files of an installed distribution (a cmeel
+    wheel such as example-robot-data installs its data outside any importable package)."""
+    try:
+        module = importlib.util.find_spec(package)
+    except (ImportError, ValueError):  # a dotted name whose parent is missing, or not a module name at all
+        module = None
+    if module is not None:
+        return Path(str(resources.files(package).joinpath(rel)))
+    try:
+        dist = importlib.metadata.distribution(package)
+    except (importlib.metadata.PackageNotFoundError, ValueError):
+        raise InputError(f"{filename}: urdf_package", package, f"is not installed: pip install '{EXTRA}' (the optional "
+                         "extra that installs the packages the built-in arms name)") from None
+    if rel not in {str(f) for f in dist.files or ()}:
+        raise InputError(f"{filename}: urdf", rel, f"is not among the files of the distribution {package}")
+    return Path(str(dist.locate_file(rel)))
 
 
 def _urdf_subchain(data: dict, filename: str, folder: Path, name: str, source: str) -> Robot:
