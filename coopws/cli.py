@@ -151,7 +151,11 @@ def cmd_robots(args) -> None:
     from .robot_files import builtin_names, load_robot
 
     for name in builtin_names():
-        robot = load_robot(name)
+        try:
+            robot = load_robot(name)
+        except InputError as exc:  # a built-in arm whose optional extra is missing: listed, with what to install
+            print(f"{name}\tunavailable: {exc}")
+            continue
         print(f"{name}\t{robot.n} joints, {robot.kind}, {'planar' if robot.planar else 'spatial'}\t{robot.source}")
 
 
