@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from coopws import api
+from coopws.errors import InputError
 from coopws.robot_files import builtin_names, load_robot, parse_robot
 
 from . import oracle_pieper as oracle
@@ -164,3 +165,14 @@ def test_builtin_arm_without_its_extra_is_one_line_exit_2(name):
     assert listing.returncode == 0
     line = next(x for x in listing.stdout.splitlines() if x.startswith(name + "\t"))
     assert "unavailable" in line and "coopws[arms]" in line
+
+
+@pytest.mark.parametrize("urdf, needle", [("cmeel.prefix/share/example-robot-data/robots/no_such.urdf", "urdf"),
+                                          ("../../../../etc/hostname", "urdf")])
+def test_distribution_path_must_be_one_of_its_files(urdf, needle):
+    text = urdf_toml("5", SKEWED).replace(
+        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf", urdf)
+    with pytest.raises(InputError) as err:
+        parse_robot(text, "bad.toml")
+    assert str(err.value).startswith(f"bad.toml: {needle}") and "not among the files" in str(err.value)
+    assert "\n" not in str(err.value)
