@@ -10,6 +10,7 @@ from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
+import numpy as np
 import pytest
 
 from coopws.dataset import precompute
@@ -263,6 +264,61 @@ def test_lambda_slider_recomputes_contour_and_optimum(site, browser):
     assert errors == [] and errs == [] and outside == []
     page.close()
     index.close()
+
+
+def _fmt(v: float, n: int) -> str:
+    return f"{v:.{n}f}"
+
+
+@pytest.mark.browser
+def test_every_lambda_slider_plots_the_stored_omega_and_the_formula(site, browser):
+    """Every slider: at the stored λ = 0, 1/3, 1 the plotted z is the dataset's Ω and the text its
+    optimum; at λ = 0.15 z is (1 − λ)|Wf| + λ(|W1| − |W∩|) from the wf and wcap tables, and the
+    optimum shown is that grid's argmax."""
+    from coopws.dataset import load_dataset
+
+    out = site["out"]
+    tables = {load_dataset(d)[0]["study"]: load_dataset(d)[1] for d in site["datasets"]}
+    checked = 0
+    for study, t in tables.items():
+        page, errors, _ = _open(browser, out / f"{study}-omega.html", out)
+        page.wait_for_function("() => Array.from(document.querySelectorAll('[data-role=optimum]'))"
+                               ".every(e => e.textContent.length > 0)")
+        fids = page.evaluate("() => Array.from(document.querySelectorAll('.lambda-control')).map(e => e.dataset.fig)")
+        assert len(fids) == 2 * t["wf"]["segment"].nunique()  # (held, pairs) x segments, one yaw
+        for fid in fids:
+            count, seg = re.fullmatch(rf"{study}-omega-(held|pairs)-seg(.+)", fid).groups()
+            col = "wf" if count == "held" else "wf_pairs"
+            box = f'.lambda-control[data-fig="{fid}"]'
+            for value in (0, 100, 300, 45):
+                lam = value / 300
+                page.eval_on_selector(f"{box} .lam-slider", "(el, v) => { el.value = v; el.dispatchEvent(new Event('input')); }",
+                                      value)
+                trace = page.evaluate(f"() => {{ const t = document.getElementById('{fid}').data[0]; return [t.x, t.y, t.z]; }}")
+                deltas, avals, z = np.array(trace[0]), np.array(trace[1]), np.array(trace[2], dtype=float)
+                opt = page.eval_on_selector(f"{box} [data-role=optimum]", "e => [e.textContent, +e.dataset.delta, +e.dataset.a]")
+                if value != 45:
+                    om = t["omega"][(t["omega"]["count"] == count) & (t["omega"]["segment"] == seg)
+                                    & np.isclose(t["omega"]["lam"], lam, atol=1e-9)]
+                    expected = om.pivot(index="a", columns="delta", values="omega").loc[avals, deltas].to_numpy()
+                    best = t["optimum"][(t["optimum"]["count"] == count) & (t["optimum"]["segment"] == seg)
+                                        & np.isclose(t["optimum"]["lam"], lam, atol=1e-9)].iloc[0]
+                    text = (f"optimum δ* = {_fmt(best['delta'], 4)}, a* = {_fmt(best['a'], 4)}, Ω = {_fmt(best['omega'], 4)}"
+                            f" ± {_fmt(best['omega_se'], 3)} ({best['n_tied']} cells tied)")
+                else:
+                    wf = t["wf"][t["wf"]["segment"] == seg].pivot(index="a", columns="delta", values=col)
+                    cap = t["wcap"].set_index("delta")
+                    expected = (1 - lam) * wf.loc[avals, deltas].to_numpy() + lam * (cap["W1"] - cap["wcap"]).loc[deltas].to_numpy()
+                    k, d = np.unravel_index(np.argmax(expected), expected.shape)
+                    best = {"delta": deltas[d], "a": avals[k], "omega": expected[k, d]}
+                    text = (f"optimum δ* = {_fmt(best['delta'], 4)}, a* = {_fmt(best['a'], 4)}, "
+                            f"Ω = {_fmt(best['omega'], 4)} (ties are computed at the stored λ only)")
+                np.testing.assert_allclose(z, expected, rtol=0, atol=1e-9, err_msg=f"{fid} λ = {lam}")
+                assert opt == [text, best["delta"], best["a"]], (fid, lam)
+                checked += 1
+        assert errors == []
+        page.close()
+    assert checked == 4 * sum(2 * t["wf"]["segment"].nunique() for t in tables.values())
 
 
 @pytest.mark.slow
