@@ -180,7 +180,8 @@ def cmd_solve(args) -> None:
                         "residual": float(sol.result.residual[t, s]), "max_imag": float(sol.counts.max_imag[t, s])}
                        for s in np.flatnonzero(sol.counts.real[t]) for q, inside in all_representatives(sol.counts.q[t, s], robot)]
             record = {"robot": robot.name, "point": point.tolist(), "paths": int(sol.counts.q.shape[1]),
-                      "failed_paths": int(sol.counts.failed[t]), "m": int(sol.counts.m[t]),
+                      "failed_paths": int(sol.counts.failed[t]),
+                      "singular_paths": int(sol.counts.singular[t]), "m": int(sol.counts.m[t]),
                       "n_real": int(sol.counts.n_real[t]), "configurations": configs}
             _emit(record, args.json)
         return
@@ -210,6 +211,7 @@ def _solve_decomposed(args, robot, robot2, points, delta, a, segment) -> None:
         paths = int(ik1.q.shape[1]) + int(np.count_nonzero(res.solved[t])) * (ik2.q.shape[1] if ik2 else 0)
         _emit({"method": "decomposed", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
                "n_pairs": int(res.n_pairs[t]), "paths": paths, "failed_paths": int(res.failed[t]),
+               "singular_paths": int(res.singular[t]),
                "robot1": robot1_list, "configurations": pairs}, args.json)
 
 
@@ -237,6 +239,7 @@ def _solve_coupled(args, robot, robot2, points, delta, a, segment) -> None:
                        for s in np.flatnonzero(ik1.real[t]) for q1, in1 in all_representatives(ik1.q[t, s], robot)]
         _emit({"method": "coupled", "robot": robot.name, "point": point.tolist(), "m_f": int(res.m_f[t]),
                "n_pairs": int(res.n_pairs[t]), "paths": int(res.real.shape[1]), "failed_paths": int(res.failed[t]),
+               "singular_paths": int(res.singular[t]),
                "robot1": robot1_list, "configurations": pairs}, args.json)
 
 
@@ -256,8 +259,11 @@ def cmd_view(args) -> None:
     from .viewer import ViewerApp
 
     app = ViewerApp(args.robot, args.coords, failure_case(args), args.robot2, args.yaw2, args.study, args.port)
-    print(f"coopws view: serving {app.url} (Ctrl-C stops)", flush=True)
-    app.serve_forever()
+    try:  # a Ctrl-C right after the address is printed, before serve_forever's own handler, stops cleanly too
+        print(f"coopws view: serving {app.url} (Ctrl-C stops)", flush=True)
+        app.serve_forever()
+    except KeyboardInterrupt:
+        app.stop()
     print("coopws view: stopped", flush=True)
 
 

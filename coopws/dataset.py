@@ -32,6 +32,8 @@ COUNTS = {"held": "m_f", "pairs": "n_pairs"}
 # test-only fault: SIGKILL this process after writing the N-th chunk's temporary file, before its rename
 KILL_BEFORE_RENAME = "COOPWS_TEST_KILL_BEFORE_RENAME"
 TABLES = ("samples", "wcap", "wf", "omega", "optimum", "maps", "convergence")
+FAILED_KEYS = ("failed1", "failed2", "failed_f", "failed_cells")
+PER_CHUNK = ("failed2", "failed_f", "singular2", "singular_f")  # one array per chunk (summed later), not per point
 
 
 def units(study: Study) -> list[tuple[str, int, np.ndarray]]:
@@ -113,8 +115,7 @@ def precompute(study: Study, out: Path, workers: int | None = None, scheduler: s
         (directory / "chunks").mkdir(parents=True, exist_ok=True)
         _atomic_write(_chunk_path(directory, kind, k), lambda tmp: write_chunk(tmp, result))
         stats["paths"] += int(result.get("paths", 0))
-        stats["failed"] += sum(int(result[key].sum()) for key in ("failed1", "failed2", "failed_f", "failed_cells")
-                               if key in result)
+        stats["failed"] += sum(int(result[key].sum()) for key in FAILED_KEYS if key in result)
         bar.update(result["m1"].shape[0])
         elapsed = max(time.perf_counter() - start_clock, 1e-9)
         bar.set_postfix(paths_per_s=f"{stats['paths'] / elapsed:.3g}", failed=stats["failed"])
@@ -191,7 +192,7 @@ def _load_chunks(directory: Path, kind: str) -> dict[str, np.ndarray]:
     stacked = {}
     for key in keys:
         arrays = [p[key] for p in parts]
-        stacked[key] = np.concatenate(arrays) if arrays[0].ndim and key not in ("failed2", "failed_f") else np.stack(arrays)
+        stacked[key] = np.concatenate(arrays) if arrays[0].ndim and key not in PER_CHUNK else np.stack(arrays)
     return stacked
 
 
@@ -209,6 +210,7 @@ def _reduce(study: Study, directory: Path, seconds: float, run: dict) -> None:
     samples = pd.DataFrame(points, columns=cols)
     samples["replicate"] = replicate
     samples["m1"], samples["out1"], samples["failed1"] = data["m1"], data["out1"], data["failed1"]
+    samples["singular1"] = data["singular1"]
 
     W1, W1_se = estimate(m1, V, rep)
     cap = wcap_values(m1, data["m2"].astype(np.int64))  # (N, Y, D)
@@ -225,12 +227,13 @@ def _reduce(study: Study, directory: Path, seconds: float, run: dict) -> None:
 
     wf_rows = []
     est = {name: estimate(data[col].astype(np.int64), V, rep) for name, col in (("wf", "m_f"), ("wf_pairs", "n_pairs"))}
-    failed_f = data["failed_f"].sum(axis=0)
+    failed_f, singular_f = data["failed_f"].sum(axis=0), data["singular_f"].sum(axis=0)
     for y, yaw in enumerate(study.yaw2_deg):
         for d, delta in enumerate(study.delta):
             for k, a in enumerate(study.a):
                 for g, seg in enumerate(study.segments):
-                    row = {"yaw2": yaw, "delta": delta, "a": a, "segment": seg, "failed_paths": int(failed_f[y, d, k, g])}
+                    row = {"yaw2": yaw, "delta": delta, "a": a, "segment": seg, "failed_paths": int(failed_f[y, d, k, g]),
+                           "singular_paths": int(singular_f[y, d, k, g])}
                     for name, (value, se) in est.items():
                         row[name], row[f"{name}_se"] = float(value[y, d, k, g]), float(se[y, d, k, g])
                     wf_rows.append(row)
@@ -280,6 +283,7 @@ def _reduce(study: Study, directory: Path, seconds: float, run: dict) -> None:
                         "unknowns": [str(u) for u in system.unknowns], "params": [str(p) for p in system.params],
                         "degrees": list(system.degrees), "total_degree": system.total_degree,
                         "start_solutions": start.count, "start_stats": start.stats})
+    retried = _by_table(data, maps_data, "retried1", "retried2", "retried_f", "retried_cells")
     chunk_seconds = float(data["seconds"].sum() + (maps_data["seconds"].sum() if maps_data else 0.0))
     r1 = study.r1
     meta = {
@@ -289,16 +293,23 @@ def _reduce(study: Study, directory: Path, seconds: float, run: dict) -> None:
         "systems": systems,
         "paths": int(data["paths"].sum()) + (int(maps_data["paths"].sum()) if maps_data else 0),
         # samples, then the map grids (singular configurations on the slice planes fail most)
-        "failed_paths": {"robot1": int(data["failed1"].sum()), "robot2_wcap": int(data["failed2"].sum()),
-                         "robot2_wf": int(data["failed_f"].sum()), "targets_retried": int(data["retried"].sum()),
-                         "maps_robot1": int(maps_data["failed1"].sum()) if maps_data else 0,
-                         "maps_robot2": int(maps_data["failed_cells"].sum()) if maps_data else 0},
+        "failed_paths": {**_by_table(data, maps_data, "failed1", "failed2", "failed_f", "failed_cells"),
+                         "targets_retried": sum(retried.values())},
+        "singular_paths": _by_table(data, maps_data, "singular1", "singular2", "singular_f", "singular_cells"),
+        "targets_retried": retried,
         "versions": {pkg: _version(pkg) for pkg in ("coopws", "numpy", "numba", "sympy", "scipy", "pandas", "pyarrow")},
         "timings": {"wall_seconds": seconds, "chunk_seconds": chunk_seconds},
         "run": run,  # how this run came about (chunks reused from an earlier, interrupted run)
         "host": {"hostname": socket.gethostname(), "platform": platform.platform(), "cpus": os.cpu_count()},
     }
     _atomic_write(directory / "metadata.json", lambda tmp: tmp.write_text(json.dumps(meta, indent=1)))
+
+
+def _by_table(data: dict, maps_data: dict, robot1: str, wcap: str, wf: str, maps_robot2: str) -> dict[str, int]:
+    """A count summed per place it arises: the samples (robot 1, robot 2 for W∩ and for Wf) and the maps."""
+    return {"robot1": int(data[robot1].sum()), "robot2_wcap": int(data[wcap].sum()), "robot2_wf": int(data[wf].sum()),
+            "maps_robot1": int(maps_data[robot1].sum()) if maps_data else 0,
+            "maps_robot2": int(maps_data[maps_robot2].sum()) if maps_data else 0}
 
 
 def _version(pkg: str) -> str:
@@ -328,12 +339,13 @@ def _maps_table(study: Study, data: dict[str, np.ndarray]) -> pd.DataFrame:
         coords = {c: pts[:, k] for k, c in enumerate("xyz"[: pts.shape[1]])}
         frames.append(pd.DataFrame({**base, **coords, "kind": "W1", "cell": -1, "m1": data["m1"][sl],
                                     "out1": data["out1"][sl], "m_f": -1, "n_pairs": -1,
-                                    "failed_paths": data["failed1"][sl]}))
+                                    "failed_paths": data["failed1"][sl], "singular_paths": data["singular1"][sl]}))
         for j, cell in enumerate(study.map_cells):
             frames.append(pd.DataFrame({**base, **coords, "kind": "wf", "cell": j, "m1": data["m1"][sl],
                                         "out1": data["out1"][sl], "m_f": data["m_f"][sl, j],
                                         "n_pairs": data["n_pairs"][sl, j],
                                         "failed_paths": data["failed1"][sl] + data["failed_cells"][sl, j],
+                                        "singular_paths": data["singular1"][sl] + data["singular_cells"][sl, j],
                                         "delta": cell.delta, "a": cell.a, "segment": cell.segment,
                                         "yaw2": cell.yaw2_deg}))
     return pd.concat(frames, ignore_index=True)

@@ -1,8 +1,9 @@
 """The site's figures: one function per figure, each a pure function of data frames (and a robot).
 
 Every function returns a ``plotly.graph_objects.Figure``; nothing here reads files or the clock.
-Multiplicity maps use categorical colours: one colour per count 0, 1, 2, …, and a separate colour for
-cells where robot 1 has real inverse-kinematics solutions but none within its joint limits.
+Multiplicity maps use categorical colours: one colour per count 0, 1, 2, …, a separate colour for
+cells where robot 1 has real inverse-kinematics solutions but none within its joint limits, and one each
+for points with a failed path or a path that ended at a singular solution (their count is uncertain).
 """
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ PALETTE = ["#f0f0f0", "#fde725", "#5ec962", "#21918c", "#3b528b", "#440154", "#e
            "#2a9d8f", "#264653", "#e9c46a", "#9b2226", "#bb3e03", "#005f73", "#94d2bd", "#ca6702", "#6a4c93"]
 OUTSIDE = "#c2185b"  # real solutions exist, but none within the joint limits
 OUTSIDE_LABEL = "real, outside limits"
+# points whose count is not certain: a path failed there, or ended at a singular solution (failed wins)
+FLAGS = (("failed_paths", "#000000", "failed path"), ("singular_paths", "#ff6f00", "singular endpoint"))
 FONT = dict(family="system-ui, -apple-system, Segoe UI, Helvetica, Arial, sans-serif", size=13)
 
 
@@ -78,7 +81,8 @@ def multiplicity_map(frame: pd.DataFrame, column: str, robot: str, dim: int, tit
     _, _, out1 = _grid(frame, "out1", 0)
     _, _, m1 = _grid(frame, "m1", 0)
     outside = (m1 == 0) & (out1 > 0)
-    counts = np.where(outside, np.nan, Z)
+    flags = _flags(frame)
+    counts = np.where(outside | np.any([f for f, _, _, _ in flags], axis=0), np.nan, Z)
     kmax = int(max(4, np.nanmax(counts) if np.isfinite(counts).any() else 0))
     u_axis, v_axis = frame["u_axis"].iloc[0], frame["v_axis"].iloc[0]
     coords = _fixed_coords(frame, dim)
@@ -99,9 +103,27 @@ def multiplicity_map(frame: pd.DataFrame, column: str, robot: str, dim: int, tit
     if outside.any():
         fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=OUTSIDE_LABEL, hoverinfo="skip",
                                  marker=dict(symbol="square", size=12, color=OUTSIDE)))
+    for flagged, paths, colour, label in flags:
+        if flagged.any():
+            fig.add_trace(go.Heatmap(x=u, y=v, z=np.where(flagged, 1.0, np.nan), customdata=paths,
+                                     colorscale=[[0, colour], [1, colour]], showscale=False, name=label,
+                                     hovertemplate=f"{where}<br>%{{customdata}} path(s): {label}<br>{cmd}<extra></extra>"))
+            fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=f"{label}: {int(flagged.sum())} points",
+                                     hoverinfo="skip", marker=dict(symbol="square", size=12, color=colour)))
     _layout(fig, title=title, xaxis_title=u_axis, yaxis_title=v_axis, legend=dict(itemclick=False, itemdoubleclick=False))
     fig.update_yaxes(scaleanchor="x", scaleratio=1)
     return fig
+
+
+def _flags(frame: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray, str, str]]:
+    """(flagged grid, paths grid, colour, label) per flag of FLAGS, each point under one flag only."""
+    out, taken = [], None
+    for column, colour, label in FLAGS:
+        _, _, paths = _grid(frame, column, 0)
+        flagged = paths > 0 if taken is None else (paths > 0) & ~taken
+        taken = flagged if taken is None else taken | flagged
+        out.append((flagged, paths, colour, label))
+    return out
 
 
 def slices_3d(frames: dict[str, pd.DataFrame], column: str, title: str) -> go.Figure:
@@ -128,6 +150,19 @@ def slices_3d(frames: dict[str, pd.DataFrame], column: str, title: str) -> go.Fi
                                  showscale=False, name=plane, customdata=Z,
                                  hovertemplate=f"{plane}: x=%{{x:.4g}}, y=%{{y:.4g}}, z=%{{z:.4g}}<br>"
                                                f"{column} = %{{customdata}}<extra></extra>"))
+    for k, (_, colour, label) in enumerate(FLAGS):  # flagged points as markers over the planes
+        pts = []
+        for frame in frames.values():
+            flagged = _flags(frame)[k][0]
+            u, v, _ = _grid(frame, column, 0)
+            U, V = np.meshgrid(u, v)
+            fixed = {a: float(frame[a].iloc[0]) for a in "xyz" if a not in (frame["u_axis"].iloc[0], frame["v_axis"].iloc[0])}
+            axes = {frame["u_axis"].iloc[0]: U[flagged], frame["v_axis"].iloc[0]: V[flagged]}
+            pts.append(np.stack([axes.get(a, np.full(int(flagged.sum()), fixed.get(a, 0.0))) for a in "xyz"], axis=1))
+        pts = np.vstack(pts)
+        if pts.size:
+            fig.add_trace(go.Scatter3d(x=pts[:, 0], y=pts[:, 1], z=pts[:, 2], mode="markers", name=f"{label}: {len(pts)} points",
+                                       marker=dict(size=3, color=colour), hovertemplate=f"{label}<extra></extra>"))
     _layout(fig, title=title, scene=dict(xaxis_title="x", yaxis_title="y", zaxis_title="z", aspectmode="cube"),
             height=560)
     return fig

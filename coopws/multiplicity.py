@@ -80,6 +80,8 @@ class IKCounts:
     real: np.ndarray  # (T, S) bool (successful and real)
     weight: np.ndarray  # (T, S) in-limit configurations per endpoint (0 when not real)
     max_imag: np.ndarray  # (T, S) raw, to recount with another threshold
+    singular: np.ndarray  # (T,) paths that ended at a singular solution (not counted in m, nor as failed)
+    retried: np.ndarray  # (T,) bool: re-solved from the second start after a failed or singular path
 
 
 def ik_counts(result: SolveResult, robot: Robot, first: int = 0) -> IKCounts:
@@ -99,4 +101,6 @@ def ik_counts(result: SolveResult, robot: Robot, first: int = 0) -> IKCounts:
         real=real,
         weight=weight,
         max_imag=max_imag(x),
+        singular=result.singular,
+        retried=result.retried,
     )

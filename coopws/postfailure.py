@@ -54,6 +54,8 @@ class PostFailureCounts:
     n_pairs: np.ndarray  # (T,) in-limit (robot 1, robot 2) configuration pairs
     paths: int  # robot-1 and robot-2 paths this method tracked
     failed: np.ndarray  # (T,) failed paths (robot 1's and robot 2's)
+    singular: np.ndarray  # (T,) paths that ended at a singular solution (robot 1's and robot 2's)
+    retried: int  # targets re-solved from the second start (robot 1's and robot 2's)
     m2: np.ndarray  # (T, S1) robot 2's in-limit configurations at each robot-1 solution's grasp point
     grasp: np.ndarray  # (T, S1, dim) grasp points in world coordinates
     solved: np.ndarray  # (T, S1) bool: robot 2 was solved at this grasp point
@@ -100,10 +102,11 @@ def decomposed(robot1: Robot, ik1: IKCounts, segment: Segment, delta: float, a: 
     solved = (ik1.weight > 0) if solve_mask is None else solve_mask
     if robot1.holds_nothing(segment, a):
         solved = np.zeros_like(solved)
-    m2, failed2, paths, ik2 = _robot2_at_grasps(grasp[None], solved[None], delta, yaw2_deg, solver2, robot2)
+    m2, failed2, singular2, retried2, paths, ik2 = _robot2_at_grasps(grasp[None], solved[None], delta, yaw2_deg,
+                                                                     solver2, robot2)
     m_f, n_pairs = _pair_counts(ik1.weight, m2)
-    return PostFailureCounts(m_f[0], n_pairs[0], ik1.weight.size + paths, ik1.failed + failed2[0], m2[0], grasp,
-                             solved, ik1, ik2)
+    return PostFailureCounts(m_f[0], n_pairs[0], ik1.weight.size + paths, ik1.failed + failed2[0], ik1.singular + singular2[0],
+                             int(ik1.retried.sum()) + retried2, m2[0], grasp, solved, ik1, ik2)
 
 
 @dataclass
@@ -111,6 +114,8 @@ class CellCounts:
     m_f: np.ndarray  # (C, T)
     n_pairs: np.ndarray  # (C, T)
     failed: np.ndarray  # (C, T) robot 2's failed paths
+    singular: np.ndarray  # (C, T) robot 2's paths that ended at a singular solution
+    retried: int  # robot-2 targets re-solved from the second start
     paths: int  # robot-2 paths tracked
 
 
@@ -122,19 +127,21 @@ def decomposed_cells(robot1: Robot, ik1: IKCounts, cells: list[tuple[Segment, fl
     grasp = np.stack([robot1.grasp_point(segment, np.float64(a), chain, ee) for segment, a in cells])
     held = ik1.weight > 0
     solved = np.stack([held & (not robot1.holds_nothing(segment, a)) for segment, a in cells])
-    m2, failed2, paths, _ = _robot2_at_grasps(grasp, solved, delta, yaw2_deg, solver2, robot2)
+    m2, failed2, singular2, retried2, paths, _ = _robot2_at_grasps(grasp, solved, delta, yaw2_deg, solver2, robot2)
     m_f, n_pairs = _pair_counts(ik1.weight, m2)
-    return CellCounts(m_f, n_pairs, failed2, paths)
+    return CellCounts(m_f, n_pairs, failed2, singular2, retried2, paths)
 
 
 def _robot2_at_grasps(grasp: np.ndarray, solved: np.ndarray, delta: float, yaw2_deg: float, solver2: Solver,
-                      robot2: Robot) -> tuple[np.ndarray, np.ndarray, int, IKCounts | None]:
-    """Robot 2's IK at the grasp points (C, T, S1, dim) where ``solved``: m2 (C, T, S1), failed
-    paths (C, T), paths tracked, and robot 2's counts at the solved points (in ``solved`` order)."""
+                      robot2: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int, IKCounts | None]:
+    """Robot 2's IK at the grasp points (C, T, S1, dim) where ``solved``: m2 (C, T, S1), failed and
+    singular paths (C, T), targets retried, paths tracked, and robot 2's counts at the solved points
+    (in ``solved`` order)."""
     m2 = np.zeros(solved.shape, dtype=np.int64)
     failed = np.zeros(solved.shape[:2], dtype=np.int64)
+    singular = np.zeros(solved.shape[:2], dtype=np.int64)
     if not solved.any():
-        return m2, failed, 0, None
+        return m2, failed, singular, 0, 0, None
     local = to_robot2_frame(grasp[solved], delta, yaw2_deg)
     # beyond robot 2's rigorous reach bound there is no real solution: nothing to track
     reachable = np.linalg.norm(local, axis=1) <= robot2.reach() * (1 + 1e-9)
@@ -143,7 +150,8 @@ def _robot2_at_grasps(grasp: np.ndarray, solved: np.ndarray, delta: float, yaw2_
     m2[solved] = ik2.m
     cell, target = np.nonzero(solved)[:2]
     np.add.at(failed, (cell, target), ik2.failed)
-    return m2, failed, result.paths, ik2
+    np.add.at(singular, (cell, target), ik2.singular)
+    return m2, failed, singular, int(result.retried.sum()), result.paths, ik2
 
 
 def _pair_counts(weight1: np.ndarray, m2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -159,7 +167,8 @@ def _scatter(counts: IKCounts, rows: np.ndarray) -> IKCounts:
         return out
     return IKCounts(spread(counts.m, 0), spread(counts.n_real, 0), spread(counts.out_of_limits, 0),
                     spread(counts.failed, 0), spread(counts.q, np.nan), spread(counts.real, False),
-                    spread(counts.weight, 0), spread(counts.max_imag, np.inf))
+                    spread(counts.weight, 0), spread(counts.max_imag, np.inf), spread(counts.singular, 0),
+                    spread(counts.retried, False))
 
 
 @dataclass
@@ -168,6 +177,7 @@ class CoupledCounts:
     n_pairs: np.ndarray  # (T,)
     paths: int
     failed: np.ndarray  # (T,)
+    singular: np.ndarray  # (T,) paths that ended at a singular solution
     q1: np.ndarray  # (T, S, n1) radians
     q2: np.ndarray  # (T, S, n2)
     real: np.ndarray  # (T, S)
@@ -197,5 +207,5 @@ def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bo
             seen = ((diff <= SAME_CONFIGURATION_TOL) & counted[:, :j]).any(axis=1)
         counted[:, j] = pair[:, j] & ~seen
     m_f = (w1 * counted).sum(axis=1)
-    return CoupledCounts(m_f, n_pairs, result.paths, result.failed, first_representative(q1_raw, robot1.limits_rad),
+    return CoupledCounts(m_f, n_pairs, result.paths, result.failed, result.singular, first_representative(q1_raw, robot1.limits_rad),
                          first_representative(q2_raw, robot2.limits_rad), real, w1, w2, max_imag(result.x))

@@ -273,14 +273,16 @@ class Builder:
         maps = s.tables["maps"]
         intro = self.text(
             "<p>Colours are categorical: one per count. Magenta marks points where robot 1 has real inverse-kinematics "
-            "solutions but none within its joint limits. Hover a cell for its coordinates, its count and the "
+            "solutions but none within its joint limits; black marks points with a path that failed (after the retry) "
+            "and orange points with a path that ended at a singular solution: their count is uncertain, and the legend "
+            "says how many there are. Hover a cell for its coordinates, its count and the "
             "<code>coopws view</code> command that inspects it.</p>")
         page.sections.append({"heading": None, "items": [intro]})
         if maps.empty:
             page.sections.append({"heading": "Maps", "items": [self.text("<p>This dataset has no maps.</p>")]})
         planes = list(dict.fromkeys(maps["plane"])) if not maps.empty else []
         cols = ["plane", "u_axis", "v_axis", "i", "j", "x", "y", "z", "kind", "cell", "m1", "out1", "m_f", "n_pairs",
-                "delta", "a", "segment", "yaw2"]
+                "failed_paths", "singular_paths", "delta", "a", "segment", "yaw2"]
         # W1 maps, one per plane, and (3D) the orthogonal slices in one scene
         items = []
         w1 = {p: maps[(maps["plane"] == p) & (maps["kind"] == "W1")] for p in planes}
@@ -461,13 +463,26 @@ class Builder:
             items.append(self.table(list(stats.columns), stats.astype(str).values.tolist(), caption="Start-solve statistics",
                                     fid=f"{s.name}-start-{_slug(system['name'])}", data=stats))
         page.sections.append({"heading": "Polynomial systems", "items": items, "grid": False})
-        fp = m["failed_paths"]
-        wf = s.tables["wf"]
-        per = wf.groupby("segment", sort=False)["failed_paths"].agg(["sum", "max"]).reset_index()
-        items = [self.table(["where", "failed paths"], [[k, v] for k, v in fp.items()] + [["paths tracked in total", m["paths"]]],
-                            caption="Failed paths (targets retried: points re-solved after a failure)"),
-                 self.table(["segment", "failed post-failure paths (sum over cells)", "max in one cell"],
+        fp, sp, tr = m["failed_paths"], m["singular_paths"], m["targets_retried"]
+        places = [("samples", "robot1", "robot 1 at the samples (m1)"), ("wcap", "robot2_wcap", "robot 2 at the samples (m2, W∩)"),
+                  ("wf", "robot2_wf", "robot 2 at the grasp points (m_f, n_pairs)"), ("maps", "maps_robot1", "robot 1 on the map grids"),
+                  ("maps", "maps_robot2", "robot 2 on the map grids (map cells)")]
+        wf, maps = s.tables["wf"], s.tables["maps"]
+        per = wf.groupby("segment", sort=False)[["failed_paths", "singular_paths"]].sum().reset_index()
+        items = [self.table(["table", "where", "failed paths", "singular endpoints", "targets retried"],
+                            [[t, what, fp[k], sp[k], tr[k]] for t, k, what in places] + [["", "paths tracked in total", m["paths"], "", ""]],
+                            caption="Per table: paths that failed after the retry, paths that ended at a singular solution (a "
+                                    "singular target, not a solver failure), and targets re-solved from a second start"),
+                 self.table(["segment", "failed post-failure paths (sum over cells)", "singular endpoints"],
                             per.values.tolist(), fid=f"{s.name}-failed-paths", data=wf)]
+        if not maps.empty:
+            flagged = maps.assign(failed_points=maps["failed_paths"] > 0, singular_points=maps["singular_paths"] > 0)
+            per_map = flagged.groupby(["kind", "cell", "plane"], sort=False)[
+                ["failed_paths", "singular_paths", "failed_points", "singular_points"]].sum().reset_index()
+            items.append(self.table(["map", "cell", "plane", "failed paths", "singular endpoints", "points with a failed path",
+                                     "points with a singular endpoint"], per_map.values.tolist(),
+                                    caption="Per map (the points marked in their own colour on the maps page)",
+                                    fid=f"{s.name}-failed-maps", data=per_map))
         page.sections.append({"heading": "Failed paths", "items": items, "grid": False})
         t, v, h = m["timings"], m["versions"], m["host"]
         items = [self.table(["timing", "seconds"], [[k, f"{val:.2f}"] for k, val in t.items()],

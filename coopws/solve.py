@@ -34,8 +34,15 @@ class SolveResult:
 
     @property
     def failed(self) -> np.ndarray:
-        """(T,) number of failed paths per target (after the retry)."""
-        return np.count_nonzero(self.codes != ReturnCode.SUCCESS, axis=1)
+        """(T,) failed paths per target (after the retry); a path that reached a singular endpoint is
+        not a failure of the solver but of the target (``singular``)."""
+        return np.count_nonzero((self.codes != ReturnCode.SUCCESS) & (self.codes != ReturnCode.SINGULAR), axis=1)
+
+    @property
+    def singular(self) -> np.ndarray:
+        """(T,) paths per target that ended at a singular solution (e.g. a double root on the workspace
+        boundary, a circle of configurations), after the retry."""
+        return np.count_nonzero(self.codes == ReturnCode.SINGULAR, axis=1)
 
     def code_counts(self) -> dict[str, int]:
         values, counts = np.unique(self.codes, return_counts=True)

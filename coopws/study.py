@@ -319,17 +319,22 @@ def compute_samples_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarr
     m2 = np.zeros((T, Y, D), dtype=np.int16)
     inside = c1.m > 0  # W∩ ⊂ W1: robot 2 only matters where robot 1 reaches
     failed2 = np.zeros((Y, D), dtype=np.int64)
+    singular2 = np.zeros((Y, D), dtype=np.int64)
+    retried2 = 0
     paths = ik1.result.paths
     for y, yaw in enumerate(study.yaw2_deg):
         for d, delta in enumerate(study.delta):
             res = solver2.solve(to_robot2_frame(points[inside], delta, yaw))
             counts = ik_counts(res, r2)
             m2[inside, y, d] = counts.m
-            failed2[y, d] = counts.failed.sum()
+            failed2[y, d], singular2[y, d] = counts.failed.sum(), counts.singular.sum()
+            retried2 += int(res.retried.sum())
             paths += res.paths
     m_f = np.zeros((T, Y, D, A, G), dtype=np.int16)
     n_pairs = np.zeros((T, Y, D, A, G), dtype=np.int16)
     failed_f = np.zeros((Y, D, A, G), dtype=np.int64)
+    singular_f = np.zeros((Y, D, A, G), dtype=np.int64)
+    retried_f = 0
     chain1 = r1.chain_points(c1.q)
     cells = [(r1.segment(label), a) for label in study.segments for a in study.a]
     for y, yaw in enumerate(study.yaw2_deg):
@@ -339,10 +344,13 @@ def compute_samples_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarr
             m_f[:, y, d] = pf.m_f.reshape(G, A, T).transpose(2, 1, 0)
             n_pairs[:, y, d] = pf.n_pairs.reshape(G, A, T).transpose(2, 1, 0)
             failed_f[y, d] = pf.failed.sum(axis=1).reshape(G, A).T
+            singular_f[y, d] = pf.singular.sum(axis=1).reshape(G, A).T
+            retried_f += pf.retried
             paths += pf.paths
     return {"m1": c1.m.astype(np.int16), "out1": c1.out_of_limits.astype(np.int16), "failed1": c1.failed.astype(np.int16),
-            "m2": m2, "failed2": failed2, "m_f": m_f, "n_pairs": n_pairs, "failed_f": failed_f,
-            "paths": np.array(paths), "retried": np.array(int(ik1.result.retried.sum()))}
+            "singular1": c1.singular.astype(np.int16), "m2": m2, "failed2": failed2, "singular2": singular2,
+            "m_f": m_f, "n_pairs": n_pairs, "failed_f": failed_f, "singular_f": singular_f, "paths": np.array(paths),
+            "retried1": np.array(int(c1.retried.sum())), "retried2": np.array(retried2), "retried_f": np.array(retried_f)}
 
 
 def compute_map_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarray]:
@@ -357,13 +365,19 @@ def compute_map_unit(study: Study, points: np.ndarray) -> dict[str, np.ndarray]:
     m_f = np.zeros((points.shape[0], len(study.map_cells)), dtype=np.int16)
     n_pairs = np.zeros_like(m_f)
     failed_cells = np.zeros_like(m_f)  # robot 2's failed paths per point and cell
+    singular_cells = np.zeros_like(m_f)  # robot 2's paths to a singular solution per point and cell
+    retried_cells = 0
     paths = ik1.result.paths
     chain1 = r1.chain_points(ik1.counts.q)
     for j, cell in enumerate(study.map_cells):
         pf = decomposed(r1, ik1.counts, r1.segment(cell.segment), cell.delta, cell.a, cell.yaw2_deg, solver2, r2,
                         chain1=chain1)
         m_f[:, j], n_pairs[:, j], failed_cells[:, j] = pf.m_f, pf.n_pairs, pf.failed - ik1.counts.failed
+        singular_cells[:, j] = pf.singular - ik1.counts.singular
+        retried_cells += pf.retried - int(ik1.counts.retried.sum())
         paths += pf.paths - ik1.counts.weight.size
     return {"m1": ik1.counts.m.astype(np.int16), "out1": ik1.counts.out_of_limits.astype(np.int16),
-            "failed1": ik1.counts.failed.astype(np.int16), "m_f": m_f, "n_pairs": n_pairs,
-            "failed_cells": failed_cells, "paths": np.array(paths)}
+            "failed1": ik1.counts.failed.astype(np.int16), "singular1": ik1.counts.singular.astype(np.int16),
+            "m_f": m_f, "n_pairs": n_pairs, "failed_cells": failed_cells, "singular_cells": singular_cells,
+            "paths": np.array(paths), "retried1": np.array(int(ik1.counts.retried.sum())),
+            "retried_cells": np.array(retried_cells)}

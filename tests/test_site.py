@@ -266,6 +266,39 @@ def test_lambda_slider_recomputes_contour_and_optimum(site, browser):
     index.close()
 
 
+def test_failed_and_singular_paths_are_counted_and_marked_on_every_map(site):
+    """The planar grid holds the origin (singular: l1 = l2), the PUMA's x = 0 and y = 0 slices the z axis
+    (paths fail there). Retries are counted wherever they happen (maps too); every map marks those
+    points in their own colour with their number in the legend; the method page lists them per table."""
+    from coopws.dataset import load_dataset
+
+    out = site["out"]
+    for directory in site["datasets"]:
+        meta, tables = load_dataset(directory)
+        maps, study = tables["maps"], meta["study"]
+        failed, singular, retried = meta["failed_paths"], meta["singular_paths"], meta["targets_retried"]
+        assert failed["targets_retried"] == sum(retried.values())
+        assert retried["maps_robot1"] > 0  # the maps' own retries, once missing from the total
+        w1 = maps[maps["kind"] == "W1"]
+        assert failed["maps_robot1"] == w1["failed_paths"].sum() and singular["maps_robot1"] == w1["singular_paths"].sum()
+        if study == "planar2":
+            origin = w1[(w1["x"] == 0) & (w1["y"] == 0)]
+            assert origin["singular_paths"].tolist() == [2] and origin["failed_paths"].tolist() == [0]
+            assert failed["maps_robot1"] == 0 and singular["maps_robot1"] == 2
+        else:
+            axis = w1[(w1["x"].abs() < 1e-12) & (w1["y"].abs() < 1e-12)]  # linspace's 0 is 1e-16 off
+            assert (axis["failed_paths"] > 0).all() and len(axis) == 11 * 2 + 1  # x=0, y=0 slices and z=0's centre
+        html = (out / f"{study}-maps.html").read_text(encoding="utf-8")
+        for (kind, cell, plane), frame in maps.groupby(["kind", "cell", "plane"]):
+            n_failed = int((frame["failed_paths"] > 0).sum())
+            n_singular = int(((frame["singular_paths"] > 0) & (frame["failed_paths"] == 0)).sum())
+            for label, n in (("failed path", n_failed), ("singular endpoint", n_singular)):
+                assert (f'"{label}: {n} points"' in html) == (n > 0), (study, kind, cell, plane, label, n)
+        assert n_failed + n_singular > 0
+        method = (out / f"{study}-method.html").read_text(encoding="utf-8")
+        assert "singular endpoints" in method and "targets retried" in method and "robot 2 on the map grids" in method
+
+
 def _fmt(v: float, n: int) -> str:
     return f"{v:.{n}f}"
 

@@ -120,15 +120,21 @@ def test_configurations_with_exact_zero_coordinates_are_found(robot, q_deg):
     assert np.abs(found - q).max(axis=1).min() < 1e-9
 
 
-def test_failed_paths_are_counted_not_dropped():
-    # the origin is a singular target for the planar arm (a circle of solutions with q2 = 180°)
+def test_failed_and_singular_paths_are_counted_apart_not_dropped():
+    """The planar origin is a genuinely singular target (l1 = l2: a circle of solutions with q2 = 180°,
+    the double root c2 = -1 on the inner workspace boundary): its paths end SINGULAR, reported as
+    singular, not as solver failures. On the PUMA's z axis (x = y = 0) the q1 equation degenerates and
+    the paths fail (counted as failed). Both are retried first; every path is reported."""
     sol = api.solve_points(PLANAR, [[0.0, 0.0], [1.0, 1.0]])
-    assert sol.counts.failed[0] > 0
-    assert sol.counts.failed[1] == 0 and sol.counts.m[1] == 2
-    assert sol.result.retried[0]
-    codes = sol.result.codes[0]
-    assert np.count_nonzero(codes != ReturnCode.SUCCESS) == sol.counts.failed[0]
-    assert sol.result.x.shape[1] == codes.size  # every path is reported, failed or not
+    assert sol.counts.singular[0] == 2 and sol.counts.failed[0] == 0 and sol.counts.m[0] == 0
+    assert sol.counts.singular[1] == sol.counts.failed[1] == 0 and sol.counts.m[1] == 2
+    assert sol.result.retried.tolist() == [True, False] == sol.counts.retried.tolist()
+    assert (sol.result.codes[0] == ReturnCode.SINGULAR).all()
+    puma = api.solve_points(PUMA, [[0.0, 0.0, -0.5]])
+    codes = puma.result.codes[0]
+    assert puma.counts.failed[0] == np.count_nonzero((codes != ReturnCode.SUCCESS) & (codes != ReturnCode.SINGULAR)) > 0
+    assert puma.counts.singular[0] == 0 and puma.result.retried[0]
+    assert puma.result.x.shape[1] == codes.size == 4  # every path is reported, failed or not
 
 
 def test_presets_agree():
