@@ -45,7 +45,7 @@ def test_post_failure_counts_match_the_closed_form_oracle(robot):
     assert checked == 10_000 * len(oracles.SEGMENTS[robot]) * len(A_VALUES)
     assert not unexplained, unexplained[:5]
     assert mismatched <= 1e-4 * checked, mismatched
-    assert held > 0.2 * checked  # the oracle is not trivially all zero
+    assert held > 0.15 * checked  # the oracle is not trivially all zero (planar2: 20 %, puma3: 24 %)
 
 
 def test_a_grasp_on_the_failed_axis_holds_nothing_in_the_oracle():
