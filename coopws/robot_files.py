@@ -13,7 +13,7 @@ import json
 import logging
 import math
 import tomllib
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from importlib import resources
 from pathlib import Path
 
@@ -28,7 +28,6 @@ from .robots import (
     rot_x,
     rot_z,
     rotation_about,
-    snap,
     translation,
     unit_axis,
 )
@@ -224,8 +223,7 @@ def _with_declared_segments(robot: Robot, data: dict, filename: str) -> Robot:
         if segment.length < 1e-9:
             raise InputError(f"{where}, field end", list(end), "must differ from start (a chord of non-zero length)")
         out.append(segment)
-    return Robot(robot.name, robot.planar, robot.base, robot.joints, robot.tip_point, tuple(out), robot.source,
-                 robot.kind, robot.held)
+    return replace(robot, declared_segments=tuple(out))
 
 
 # ---- URDF ---------------------------------------------------------------------------------------
@@ -379,10 +377,7 @@ def urdf_robot(path: Path) -> Robot:
         raise InputError(str(path), prismatic, "a URDF given directly may only have revolute joints (a robot TOML can hold others)")
     if len(movable) not in (2, 3):
         raise InputError(str(path), [j.name for j in movable], "needs 2 or 3 revolute joints (a robot TOML can choose a sub-chain)")
-    last = movable[-1]
-    for j in movable:
-        if all(j.name not in [p.name for p in tree.path_to(leaf)] for leaf in tree.leaves_below(last.child)):
-            raise InputError(str(path), j.name, "the movable joints are not on one root-to-leaf path; a robot TOML must choose")
+    last = max(movable, key=lambda j: len(tree.path_to(j.child)))  # the deepest, whatever the file's order
     ordered = [j.name for j in tree.path_to(last.child) if j.type != "fixed"]
     if len(ordered) != len(movable):
         raise InputError(str(path), [j.name for j in movable], "the movable joints are not on one root-to-leaf path; a robot TOML must choose")
@@ -444,7 +439,7 @@ def _chain_from_path(path_joints, names, hold, limits, tip_point, name, source, 
                 raise InputError(f"{where}: {joint.name} limits", [lo, hi], "lower exceeds upper")
         joints.append(Joint(joint.name, axis, lo, hi, 0.0, continuous, tuple(as_mat4(t) for t in after)))
     point = (carry @ np.append(tip_point, 1.0))[:3]
-    return Robot(name, planar, as_mat4(base), tuple(joints), tuple(float(snap(v) if abs(v) < 1e-12 else v) for v in point),
+    return Robot(name, planar, as_mat4(base), tuple(joints), tuple(0.0 if abs(v) < 1e-12 else float(v) for v in point),
                  source=source, kind=kind, held=tuple(held))
 
 

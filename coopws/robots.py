@@ -136,24 +136,19 @@ class Robot:
     def body_frames(self, q) -> np.ndarray:
         """(..., n, 3, 4): the rotated frame [R | o] of every body at joint angles q (radians)."""
         rotated, _, _ = self.frames_cs(*self._cs(q))
-        shape = np.shape(q)[:-1]
-        return np.stack([np.stack([np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in row], -1)
-                                   for row in frame[:3]], -2) for frame in rotated], -3)
+        return _numeric([frame[:3] for frame in rotated], np.shape(q)[:-1])
 
     def fk(self, q) -> np.ndarray:
         """The task point (..., dim) at joint angles q (radians)."""
         ee = self.task_point_cs(*self._cs(q))
-        shape = np.shape(q)[:-1]
-        return np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in ee[: self.dim]], -1)
+        return _numeric(ee[: self.dim], np.shape(q)[:-1])
 
     def polyline(self, q) -> np.ndarray:
         """(..., V, dim): the root origin, joint 1's origin, every vertex, and the task point: the arm's drawing."""
         c, s = self._cs(q)
         _, tip, vertices = self.frames_cs(c, s)
         points = [[0.0, 0.0, 0.0], _origin(_as_lists(self.base))] + [p for _, p in vertices] + [_apply(tip, self.tip_point)]
-        shape = np.shape(q)[:-1]
-        return np.stack([np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in p[: self.dim]], -1)
-                         for p in points], -2)
+        return _numeric([p[: self.dim] for p in points], np.shape(q)[:-1])
 
     def joint_points(self, q) -> np.ndarray:
         """(..., n, dim): the origin of every study joint (a point on its axis)."""
@@ -232,6 +227,13 @@ def derived_segments(robot: Robot) -> tuple[Segment, ...]:
             local = [tuple(float(v) for v in (inverse @ np.append(p, 1.0))[:3]) for p in (p0, p1)]
             out.append(Segment(label, k, local[0], local[1]))
     return tuple(out)
+
+
+def _numeric(nested, shape) -> np.ndarray:
+    """Nested lists of numbers and arrays (the builder's output) as one array of shape ``shape`` + nesting."""
+    if isinstance(nested, (list, tuple)):
+        return np.stack([_numeric(item, shape) for item in nested], axis=len(shape))
+    return np.broadcast_to(np.asarray(nested, dtype=float), shape)
 
 
 # ---- transform algebra on nested lists (works for numpy arrays and sympy expressions) ------

@@ -250,12 +250,12 @@ class Builder:
                              "θ offset (°)"], rows, caption="Joints", fid=f"robot-{_slug(name)}-joints", data=joints)]
         zero = np.zeros(r.n)
         frames = r.body_frames(zero)
+        ends = [(g, r.grasp_point(g, 0.0, frames), r.grasp_point(g, 1.0, frames)) for g in r.segments()]
         seg_rows = [{"segment": g.label, "body": g.body, "length": g.length,
-                     **{f"start_{c}": float(v) for c, v in zip("xyz", r.grasp_point(g, 0.0, frames))},
-                     **{f"end_{c}": float(v) for c, v in zip("xyz", r.grasp_point(g, 1.0, frames))}} for g in r.segments()]
+                     **{f"start_{c}": float(v) for c, v in zip("xyz", start)},
+                     **{f"end_{c}": float(v) for c, v in zip("xyz", end)}} for g, start, end in ends]
         items.append(self.table(["segment", "body", "from (q = 0)", "to (q = 0)", "length"],
-                                [[g["segment"], g["body"], _vec([g[k] for k in g if k.startswith("start_")]),
-                                  _vec([g[k] for k in g if k.startswith("end_")]), f"{g['length']:.6g}"] for g in seg_rows],
+                                [[g.label, g.body, _vec(start), _vec(end), f"{g.length:.6g}"] for g, start, end in ends],
                                 caption="Grasp segments", fid=f"robot-{_slug(name)}-segments", data=pd.DataFrame(seg_rows)))
         lim = r.limits_rad
         configs = [zero, lim[:, 0] + 0.3 * (lim[:, 1] - lim[:, 0]), lim[:, 0] + 0.75 * (lim[:, 1] - lim[:, 0])]

@@ -257,6 +257,14 @@ def test_urdf_given_directly(tmp_path):
     robot = load_robot(tmp_path / "puma.urdf")
     assert robot.name == "puma560-wrist" and robot.n == 3
     np.testing.assert_allclose(robot.fk(np.zeros(3)), load_robot("puma3").fk(np.zeros(3)), atol=1e-14)
+    # joints written in another order than the chain's: the deepest revolute joint still ends the chain
+    text = PUMA_URDF.replace('type="continuous"', 'type="fixed"')
+    elbow = text[text.index('  <joint name="elbow"'):text.index('  <joint name="forearm"')]
+    (tmp_path / "shuffled.urdf").write_text(text.replace(elbow, "").replace('  <joint name="waist"', elbow + '  <joint name="waist"'))
+    shuffled = load_robot(tmp_path / "shuffled.urdf")
+    assert [j.name for j in shuffled.joints] == ["waist", "shoulder", "elbow"]
+    q = np.random.default_rng(8).uniform(-np.pi, np.pi, (50, 3))
+    np.testing.assert_allclose(shuffled.fk(q), robot.fk(q), atol=1e-14)
     two_leaves = PUMA_URDF.replace('type="continuous"', 'type="fixed"').replace(
         "</robot>", '<link name="camera"/><joint name="cam" type="fixed"><parent link="wrist"/><child link="camera"/>'
         '<origin xyz="0 0.1 0"/></joint></robot>')
