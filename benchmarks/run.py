@@ -23,11 +23,32 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # the SIMD extensions that matter for the tracker's double-precision arithmetic
 ISA_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512vl")
-# the tracker runs one path at a time (per-system generated, unrolled steps): no SIMD lanes across paths
-LANES = 1
+def lane_instructions() -> str:
+    """What the compiler made of PUMA IK's lane newton step: its vector arithmetic instructions by
+    register width, packed (…pd) against scalar (…sd). Compiled afresh, since numba cannot show the
+    assembly of cached code."""
+    import re
+    import types as pytypes
+    from collections import Counter
+
+    from coopws import api
+    from coopws.codegen import kernel_source
+    from coopws.systems import ik_system
+
+    module = pytypes.ModuleType("lane_asm")
+    exec(compile(kernel_source(ik_system(api.load_robot("puma3"))).replace("cache=True", "cache=False"), "lane_asm",
+                 "exec"), module.__dict__)
+    asm = "\n".join(module.param_lanes_newton.inspect_asm().values())
+    kinds = Counter()
+    for op, operands in re.findall(r"^\s+(v\w+?(?:pd|sd))\s+(.*)$", asm, re.M):
+        width = "zmm" if "zmm" in operands else "ymm" if "ymm" in operands else "xmm"
+        kinds["scalar" if op.endswith("sd") else f"packed {width}"] += 1
+    return ", ".join(f"{k} {v}" for k, v in sorted(kinds.items()))
 
 
 def machine() -> str:
+    from coopws.kernel_runtime import LANES
+
     cpu, flags = "unknown CPU", set()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -38,7 +59,8 @@ def machine() -> str:
     except OSError:
         pass
     isa = " ".join(f for f in ISA_FLAGS if f in flags) or "unknown"
-    return (f"{cpu}; ISA {isa}; tracker lanes {LANES} (scalar: one path at a time, generated unrolled steps); {os.cpu_count()} cores; "
+    return (f"{cpu}; ISA {isa}; tracker lanes {LANES} (paths per lane block; lane newton step's double "
+            f"arithmetic: {lane_instructions()}); {os.cpu_count()} cores; "
             f"numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads); numpy {np.__version__}; "
             f"Python {platform.python_version()}; {platform.platform()}")
 

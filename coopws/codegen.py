@@ -19,6 +19,13 @@ the unknown pairs (2j, 2j+1) first eliminates the larger-pivot unknown of each p
 Schur complement is left to the LU). Dense Jacobians (the total-degree homotopy) and large Schur
 complements get LU loops instead (``dense_factor``): unrolled, their code grows as m^3.
 
+Where the factorisation is unrolled, the parameter homotopy also gets lane steps (``LaneSteps``:
+``velocity``, ``newton`` with the update, ``chord``): the same straight-line body once per lane in a
+loop over the LANES lanes of a lane block (``kernel_runtime.lane_layout``), which the compiler
+vectorises across paths. The lanes and the scalar steps do the same IEEE operations per path (no
+FMA contraction: the compiler fuses packed and scalar code differently), so a path's result does
+not depend on whether it ran in a lane.
+
 The module is written once per system digest under the cache directory; numba's
 ``cache=True`` stores the machine code beside it, so a second run compiles nothing.
 """
@@ -29,13 +36,13 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 from .files import atomic_write
-from .kernel_runtime import factorisation_size
+from .kernel_runtime import LANES, factorisation_size, lane_layout
 from .sourcedigest import source_digest
 from .systems import PolynomialSystem
 
@@ -77,12 +84,12 @@ class _Printer(PythonCodePrinter):
         return repr(float(expr))
 
 
-def _body(names, exprs, prelude):
+def _body(names, exprs):
     """CSE over all outputs at once: source lines assigning local ``names``; the names of outputs
     that are identically zero are returned apart (no line is written for them)."""
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("w"), optimizations="basic")
     printer = _Printer()
-    lines = list(prelude)
+    lines = []
     lines += [f"    {sym} = {printer.doprint(val)}" for sym, val in replacements]
     zeros = set()
     for name, value in zip(names, reduced):
@@ -93,30 +100,66 @@ def _body(names, exprs, prelude):
     return lines, zeros
 
 
+class _Memory:
+    """Where a generated function reads and writes: one path's arrays (``xv``, ``data``, ``vel``,
+    ``F``, ``H``; the result returned), or, with ``lanes``, lane ``l`` of the lane block ``B`` (rows
+    of ``LANES`` values at the offsets of ``kernel_runtime.lane_layout``; the result stored in its
+    row, the update applied only to lanes whose mask row is set)."""
+
+    def __init__(self, n: int = 0, ndata: int = 0, lanes: bool = False):
+        self.lanes = lanes
+        if lanes:
+            self.rows = dict(zip(("xv", "t", "data", "vel", "F", "out", "mask"), lane_layout(n, ndata)))
+
+    def at(self, array: str, k: int) -> str:
+        return f"B[{(self.rows[array] + k) * LANES} + l]" if self.lanes else f"{array}[{k}]"
+
+    def result(self, expr: str) -> str:
+        return f"    {self.at('out', 0)} = {expr}" if self.lanes else f"    return {expr}"
+
+    def store_x(self, i: int, new: str, old: str) -> str:
+        return f"    {self.at('xv', i)} = select({'ok & act' if self.lanes else 'ok'}, {new}, {old})"
+
+    def function(self, name: str, args: str, body: list) -> list:
+        """The function's source: scalar, or the body once per lane in a loop the compiler vectorises."""
+        if not self.lanes:
+            return [f"def {name}({args}):"] + body
+        head = [f"    t = {self.at('t', 0)}.real", f"    act = {self.at('mask', 0)}.real != 0.0"]
+        return [f"def {name}(B):", f"    for l in range({LANES}):"] + _indent(head + body)
+
+
+_SCALAR = _Memory()
+
+
 class _Parts(NamedTuple):
-    """A homotopy as sympy expressions: H (n), Hx (n x n), Ht (n); the unknowns' names and the lines
-    reading the inputs."""
+    """A homotopy as sympy expressions: H (n), Hx (n x n), Ht (n); the unknowns' names, the lines
+    reading the inputs from a ``_Memory`` and the length of the data row."""
     unknowns: list
-    prelude: list
+    prelude: Callable
     H: list
     Hx: list
     Ht: list
+    ndata: int
 
 
 def _param_parts(system: PolynomialSystem) -> _Parts:
     npar = len(system.params)
     dps = sp.symbols(" ".join(f"dp_{p}" for p in system.params), seq=True)
-    prelude = [f"    {u} = xv[{i}]" for i, u in enumerate(system.unknowns)]
-    for k, p in enumerate(system.params):
-        prelude.append(f"    {p} = (1.0 - t) * data[{k}] + t * data[{npar + k}]")
-        prelude.append(f"    {dps[k]} = data[{npar + k}] - data[{k}]")
+
+    def prelude(mem):
+        lines = [f"    {u} = {mem.at('xv', i)}" for i, u in enumerate(system.unknowns)]
+        for k, p in enumerate(system.params):
+            start, end = mem.at("data", k), mem.at("data", npar + k)
+            lines += [f"    {p} = (1.0 - t) * {start} + t * {end}", f"    {dps[k]} = {end} - {start}"]
+        return lines
+
     assert len(system.equations) == system.n
     # Horner form in the unknowns, and its derivatives: a quarter fewer operations after CSE (PUMA),
     # two fifths for a general arm's dense polynomials
     H = [sp.horner(f, *system.unknowns) for f in system.equations]
     Hx = [[sp.diff(f, u) for u in system.unknowns] for f in H]
     Ht = [sp.expand(sum(sp.diff(f, p) * dp for p, dp in zip(system.params, dps))) for f in system.equations]
-    return _Parts([str(u) for u in system.unknowns], prelude, H, Hx, Ht)
+    return _Parts([str(u) for u in system.unknowns], prelude, H, Hx, Ht, 2 * npar)
 
 
 def _total_degree_parts(system: PolynomialSystem) -> _Parts:
@@ -125,10 +168,12 @@ def _total_degree_parts(system: PolynomialSystem) -> _Parts:
     gamma, t = sp.symbols("gamma t")
     r = sp.symbols(" ".join(f"r_{j}" for j in range(n + 1)), seq=True)
     unknowns = list(system.unknowns) + [x0]
-    prelude = [f"    {u} = xv[{i}]" for i, u in enumerate(unknowns)]
-    prelude.append("    gamma = data[0]")
-    prelude += [f"    {r[j]} = data[{1 + j}]" for j in range(n + 1)]
-    prelude += [f"    {p} = data[{n + 2 + k}]" for k, p in enumerate(system.params)]
+
+    def prelude(mem):
+        lines = [f"    {u} = {mem.at('xv', i)}" for i, u in enumerate(unknowns)] + [f"    gamma = {mem.at('data', 0)}"]
+        lines += [f"    {r[j]} = {mem.at('data', 1 + j)}" for j in range(n + 1)]
+        return lines + [f"    {p} = {mem.at('data', n + 2 + k)}" for k, p in enumerate(system.params)]
+
     H, Ht = [], []
     for i, (f, d) in enumerate(zip(system.equations, system.degrees)):
         fh = sp.Poly(f, *system.unknowns).homogenize(x0).as_expr()
@@ -138,11 +183,12 @@ def _total_degree_parts(system: PolynomialSystem) -> _Parts:
     H.append(sum(rj * u for rj, u in zip(r, unknowns)) - 1)
     Ht.append(sp.Integer(0))
     Hx = [[sp.diff(h, u) for u in unknowns] for h in H]
-    return _Parts([str(u) for u in unknowns], prelude, H, Hx, Ht)
+    return _Parts([str(u) for u in unknowns], prelude, H, Hx, Ht, n + 2 + len(system.params))
 
 
 def _evaluation(parts: _Parts, with_jacobian: bool = True):
-    """Lines computing H_i (and J_i_j = dH_i/dx_j, T_i = dH_i/dt) as locals; the set of zero names."""
+    """Lines computing H_i (and J_i_j = dH_i/dx_j, T_i = dH_i/dt) as locals from the inputs' locals
+    (``parts.prelude``); the set of zero names."""
     n = len(parts.H)
     names = [f"H_{i}" for i in range(n)]
     exprs = list(parts.H)
@@ -150,7 +196,7 @@ def _evaluation(parts: _Parts, with_jacobian: bool = True):
         for i in range(n):
             names += [f"J_{i}_{j}" for j in range(n)] + [f"T_{i}"]
             exprs += list(parts.Hx[i]) + [parts.Ht[i]]
-    return _body(names, exprs, parts.prelude)
+    return _body(names, exprs)
 
 
 class _LinearAlgebra:
@@ -313,24 +359,38 @@ class _LinearAlgebra:
         return names
 
 
-def _store(names):
-    return [f"    F[{k}] = select({v}, 1.0, 0.0)" if flag else f"    F[{k}] = {v}" for k, (v, flag) in enumerate(names)]
+def _store(mem, names):
+    """Lines storing the factorisation's values (``factor_names``) in F: flags as 1.0 or 0.0."""
+    return [f"    {mem.at('F', k)} = select({v}, 1.0, 0.0)" if flag else f"    {mem.at('F', k)} = {v}"
+            for k, (v, flag) in enumerate(names)]
 
 
-def _load(names):
-    return [f"    {v} = F[{k}].real != 0.0" if flag else f"    {v} = F[{k}]" for k, (v, flag) in enumerate(names)]
+def _load(mem, names):
+    return [f"    {v} = {mem.at('F', k)}.real != 0.0" if flag else f"    {v} = {mem.at('F', k)}"
+            for k, (v, flag) in enumerate(names)]
 
 
-def _store_values(target, names, zeros):
-    return [f"    {target}[{k}] = {'0j' if v in zeros else v}" for k, v in enumerate(names)]
+def _store_values(mem, target, names, zeros):
+    return [f"    {mem.at(target, k)} = {'0j' if v in zeros else v}" for k, v in enumerate(names)]
 
 
 def _indent(lines):
     return ["    " + line for line in lines]
 
 
-def _unrolled_source(parts: _Parts, prefix: str, pairs: int, full: list, zeros: set) -> list[tuple[str, list]]:
-    """The three functions with the unrolled factorisation (see ``_LinearAlgebra``)."""
+class _Unrolled(NamedTuple):
+    """The pieces of the unrolled steps, as lines free of memory accesses (see ``_LinearAlgebra``)."""
+    full: list  # H, J, T from the inputs' locals
+    residual: list  # H alone
+    factor_and_velocity: list  # the factorisation and the velocity's solve
+    velocity: list  # the velocity's names
+    update: list  # the Newton step's solve with the stored factorisation
+    step: list  # the Newton step's names
+    stored: list  # (name, is a flag) of what the factorisation keeps for chord
+    zeros: set
+
+
+def _unrolled(parts: _Parts, pairs: int, full: list, zeros: set) -> _Unrolled:
     n = len(parts.H)
     la = _LinearAlgebra(n, pairs, zeros)
     la.factor()
@@ -345,20 +405,34 @@ def _unrolled_source(parts: _Parts, prefix: str, pairs: int, full: list, zeros: 
     factor_and_velocity = la.lines
     la.lines = []
     upd = la.solve([f"H_{i}" for i in range(n)], "b")
-    update = la.lines
-    stored = la.factor_names()
-    store = [f"    F[{k}] = select({v}, 1.0, 0.0)" if flag else f"    F[{k}] = {v}" for k, (v, flag) in enumerate(stored)]
-    step = _update_lines(parts.unknowns, [la._value(v) for v in upd])
-    newton = [f"def {prefix}_newton(xv, t, data, vel, F, update):"] + full + factor_and_velocity
-    newton += _store_values("vel", vel, la.zeros) + ["    if not update:", "        return select(ok, 0.0, -1.0)"]
-    newton += update + store + step + ["    return select(ok, size, -1.0)"]
     residual, _ = _evaluation(parts, with_jacobian=False)
-    chord = [f"def {prefix}_chord(xv, t, data, F):"] + residual
-    chord += [f"    {v} = F[{k}].real != 0.0" if flag else f"    {v} = F[{k}]" for k, (v, flag) in enumerate(stored)]
-    chord += update + ["    ok = True"] + step + ["    return size"]
-    endpoint = [f"def {prefix}_endpoint(xv, t, data, H, F):"] + full + _store_values("H", [f"H_{i}" for i in range(n)], zeros)
-    endpoint += _anorm(n, zeros)
-    la = _LinearAlgebra(n, pairs, zeros)
+    return _Unrolled(full, residual, factor_and_velocity, vel, la.lines, [la._value(v) for v in upd],
+                     la.factor_names(), la.zeros)
+
+
+def _steps_source(parts: _Parts, prefix: str, u: _Unrolled, mem: _Memory) -> list[tuple[str, list]]:
+    """newton (as ``velocity`` and ``newton`` in lanes, where the update flag is the function) and
+    chord with the unrolled factorisation, reading and writing through ``mem``."""
+    read = parts.prelude(mem)
+    step = _update_lines(mem, parts.unknowns, u.step)
+    velocity = read + u.full + u.factor_and_velocity + _store_values(mem, "vel", u.velocity, u.zeros)
+    newton = velocity + u.update + _store(mem, u.stored) + step + [mem.result("select(ok, size, -1.0)")]
+    chord = read + u.residual + _load(mem, u.stored) + u.update + ["    ok = True"] + step + [mem.result("size")]
+    if mem.lanes:
+        return [("LANE_SIG", mem.function(f"{prefix}_lanes_velocity", "", velocity + [mem.result("select(ok, 0.0, -1.0)")])),
+                ("LANE_SIG", mem.function(f"{prefix}_lanes_newton", "", newton)),
+                ("LANE_SIG", mem.function(f"{prefix}_lanes_chord", "", chord))]
+    newton = velocity + ["    if not update:", "        return select(ok, 0.0, -1.0)"] + newton[len(velocity):]
+    return [("NEWTON_SIG", mem.function(f"{prefix}_newton", "xv, t, data, vel, F, update", newton)),
+            ("CHORD_SIG", mem.function(f"{prefix}_chord", "xv, t, data, F", chord))]
+
+
+def _unrolled_endpoint(parts: _Parts, prefix: str, pairs: int, u: _Unrolled) -> tuple[str, list]:
+    """endpoint: H, and cond_1(Hx) from n unit solves with a fresh unrolled factorisation."""
+    n = len(parts.H)
+    endpoint = parts.prelude(_SCALAR) + u.full + _store_values(_SCALAR, "H", [f"H_{i}" for i in range(n)], u.zeros)
+    endpoint += _anorm(n, u.zeros)
+    la = _LinearAlgebra(n, pairs, u.zeros)
     la.factor()
     factor = la.lines
     la.lines = []
@@ -367,14 +441,14 @@ def _unrolled_source(parts: _Parts, prefix: str, pairs: int, full: list, zeros: 
     norm = f"    inv_norm = max(inv_norm, {' + '.join(_modulus(v) for v in column if not la._zero(v))})"
     endpoint += factor + ["    inv_norm = 0.0", f"    for j in range({n}):"] + _indent(unit + la.lines + [norm])
     endpoint += ["    return anorm * inv_norm if ok else np.inf"]
-    return [("NEWTON_SIG", newton), ("CHORD_SIG", chord), ("ENDPOINT_SIG", endpoint)]
+    return "ENDPOINT_SIG", [f"def {prefix}_endpoint(xv, t, data, H, F):"] + endpoint
 
 
-def _update_lines(unknowns, dx):
+def _update_lines(mem, unknowns, dx):
     """x <- x - dx unless not ok; size = |dx| / (1 + |x|) in the max-abs-part norm (NaN kept)."""
     lines = ["    dx_norm = 0.0", "    x_norm = 0.0"]
     for i, (u, d) in enumerate(zip(unknowns, dx)):
-        lines += [f"    new_{i} = {u} - {d}", f"    xv[{i}] = select(ok, new_{i}, {u})",
+        lines += [f"    new_{i} = {u} - {d}", mem.store_x(i, f"new_{i}", u),
                   f"    dx_norm = max_abs(dx_norm, {d})", f"    x_norm = max_abs(x_norm, new_{i})"]
     return lines + ["    size = dx_norm / (1.0 + x_norm)"]
 
@@ -396,17 +470,19 @@ def _anorm(n, zeros):
 def _dense_source(parts: _Parts, prefix: str, full: list, zeros: set) -> list[tuple[str, list]]:
     """The three functions with the Jacobian copied into F for ``dense_factor`` (loops)."""
     n = len(parts.H)
-    jacobian = _store_values("F", [f"J_{i}_{j}" for i in range(n) for j in range(n)], zeros)
+    read = parts.prelude(_SCALAR)
+    jacobian = _store_values(_SCALAR, "F", [f"J_{i}_{j}" for i in range(n) for j in range(n)], zeros)
     tail = [f"    F[{n * n + 2 * n + i}] = {'0j' if f'H_{i}' in zeros else f'H_{i}'}" for i in range(n)]
-    newton = [f"def {prefix}_newton(xv, t, data, vel, F, update):"] + full + jacobian
+    newton = [f"def {prefix}_newton(xv, t, data, vel, F, update):"] + read + full + jacobian
     newton += [f"    vel[{i}] = {'0j' if f'T_{i}' in zeros else f'-T_{i}'}" for i in range(n)]
     newton += [f"    ok = dense_factor(F, {n})", f"    dense_solve(F, vel, {n})", "    if not update:",
                "        return select(ok, 0.0, -1.0)", "    if not ok:", "        return -1.0"]
     newton += tail + [f"    return dense_update(F, xv, {n})"]
     residual, _ = _evaluation(parts, with_jacobian=False)
-    chord = [f"def {prefix}_chord(xv, t, data, F):"] + residual
+    chord = [f"def {prefix}_chord(xv, t, data, F):"] + read + residual
     chord += tail + [f"    return dense_update(F, xv, {n})"]
-    endpoint = [f"def {prefix}_endpoint(xv, t, data, H, F):"] + full + _store_values("H", [f"H_{i}" for i in range(n)], zeros)
+    endpoint = [f"def {prefix}_endpoint(xv, t, data, H, F):"] + read + full
+    endpoint += _store_values(_SCALAR, "H", [f"H_{i}" for i in range(n)], zeros)
     endpoint += _anorm(n, zeros) + jacobian
     endpoint += [f"    if not dense_factor(F, {n}):", "        return np.inf", f"    return anorm * dense_inverse_norm(F, {n})"]
     return [("NEWTON_SIG", newton), ("CHORD_SIG", chord), ("ENDPOINT_SIG", endpoint)]
@@ -417,15 +493,18 @@ UNROLL_MAX = 7
 
 
 def _homotopy_source(parts: _Parts, prefix: str, pairs: int) -> list[str]:
-    """The three functions of one homotopy (see the module docstring), named ``{prefix}_...``."""
+    """The functions of one homotopy (see the module docstring), named ``{prefix}_...``; the lane steps
+    only with the unrolled factorisation (loops over a dense LU do not vectorise across lanes)."""
     full, zeros = _evaluation(parts)
     if pairs and len(parts.H) - pairs <= UNROLL_MAX:
-        functions = _unrolled_source(parts, prefix, pairs, full, zeros)
+        u = _unrolled(parts, pairs, full, zeros)
+        functions = _steps_source(parts, prefix, u, _SCALAR) + [_unrolled_endpoint(parts, prefix, pairs, u)]
+        functions += _steps_source(parts, prefix, u, _Memory(len(parts.H), parts.ndata, lanes=True))
     else:
         functions = _dense_source(parts, prefix, full, zeros)
     out = []
     for sig, lines in functions:
-        out += ["", "", f"@numba.njit({sig}, cache=True, nogil=True, error_model='numpy', fastmath={{'contract'}})"] + lines
+        out += ["", "", f"@numba.njit({sig}, cache=True, nogil=True, error_model='numpy')"] + lines
     return out
 
 
@@ -435,19 +514,28 @@ def kernel_source(system: PolynomialSystem) -> str:
         "import math",
         "import numba",
         "import numpy as np",
-        "from coopws.kernel_runtime import CHORD_SIG, ENDPOINT_SIG, NEWTON_SIG, dense_factor, dense_inverse_norm,"
-        " dense_solve, dense_update, max_abs, scaled, select, shifted",
+        "from coopws.kernel_runtime import CHORD_SIG, ENDPOINT_SIG, LANE_SIG, NEWTON_SIG, dense_factor,"
+        " dense_inverse_norm, dense_solve, dense_update, max_abs, scaled, select, shifted",
     ]
     parts = header + _homotopy_source(_param_parts(system), "param", system.pairs)
     parts += _homotopy_source(_total_degree_parts(system), "total_degree", 0)
     return "\n".join(parts) + "\n"
 
 
+class LaneSteps(NamedTuple):
+    """newton without and with the update, and chord, each over the LANES lanes of a lane block."""
+    velocity: object
+    newton: object
+    chord: object
+
+
 class Homotopy(NamedTuple):
-    """One homotopy's compiled functions (see the module docstring)."""
+    """One homotopy's compiled functions (see the module docstring); ``lanes`` is None where the
+    factorisation is the dense LU."""
     newton: object
     chord: object
     endpoint: object
+    lanes: LaneSteps | None
 
 
 @dataclass(frozen=True)
@@ -485,7 +573,10 @@ def kernels_for(system: PolynomialSystem) -> Kernels:
     spec.loader.exec_module(module)
 
     def homotopy(prefix):
-        return Homotopy(*(getattr(module, f"{prefix}_{f}") for f in Homotopy._fields))
+        lanes = None
+        if hasattr(module, f"{prefix}_lanes_velocity"):
+            lanes = LaneSteps(*(getattr(module, f"{prefix}_lanes_{f}") for f in LaneSteps._fields))
+        return Homotopy(*(getattr(module, f"{prefix}_{f}") for f in Homotopy._fields[:3]), lanes)
 
     kernels = Kernels(system, homotopy("param"), homotopy("total_degree"), path)
     _LOADED[key] = kernels

@@ -16,7 +16,10 @@ NEWTON_SIG = types.float64(_C1, types.float64, _C1, _C1, _C1, types.boolean)
 CHORD_SIG = types.float64(_C1, types.float64, _C1, _C1)
 # endpoint(x, t, data, H, F) -> the 1-norm condition number of Hx (inf if singular); H written, F scratch
 ENDPOINT_SIG = types.float64(_C1, types.float64, _C1, _C1, _C1)
+# the lane steps, f(B): LANES paths at once in the lane block B (see ``lane_layout``)
+LANE_SIG = types.void(_C1)
 NEWTON_TYPE = types.FunctionType(NEWTON_SIG)
+LANE_TYPE = types.FunctionType(LANE_SIG)
 CHORD_TYPE = types.FunctionType(CHORD_SIG)
 ENDPOINT_TYPE = types.FunctionType(ENDPOINT_SIG)
 
@@ -25,6 +28,27 @@ ENDPOINT_TYPE = types.FunctionType(ENDPOINT_SIG)
 def factorisation_size(n):
     """Length of the buffer F that ``newton`` fills for ``chord`` (n unknowns)."""
     return 2 * n * n + 4 * n
+
+
+# paths per lane block: two 256-bit registers of doubles per row (the compiler's preferred width on AVX-512)
+LANES = 8
+
+
+@numba.njit(cache=True)
+def lane_layout(n, ndata):
+    """Row offsets in a lane block (a flat array of rows of LANES values, lane l of row r at
+    r * LANES + l): the trial point (n rows, updated in place), t (real part), the data row
+    (ndata), the velocity (n), the factorisation (``factorisation_size(n)``), the step's result
+    (as the scalar steps return it), the update mask (lanes with real part 0 are left as they are);
+    then the number of rows. One base array with offsets known when the kernel is generated: the
+    compiler can prove the lanes independent without run-time alias checks."""
+    t = n
+    data = t + 1
+    vel = data + ndata
+    f = vel + n
+    out = f + factorisation_size(n)
+    mask = out + 1
+    return 0, t, data, vel, f, out, mask, mask + 1
 
 
 @intrinsic

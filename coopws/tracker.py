@@ -8,6 +8,10 @@ factorisation), a Newton corrector (one factorisation, then chord iterations), a
 chosen from the first Newton correction (the predictor's error, O(h^5) for RK4). Every endpoint
 is Newton-refined at t = 1 and its residual and condition number are re-evaluated there
 (a converged path is not trusted on the tracker's word alone).
+
+Where the homotopy has lane steps, ``track`` runs the same tracker over SIMD lanes
+(``track_lanes``): LANES paths in lockstep, each with its own t, step and corrector, refilled from
+the queue as they end; every path's result is the scalar tracker's, to the bit.
 """
 from __future__ import annotations
 
@@ -19,7 +23,7 @@ import numpy as np
 from numba import prange, types
 
 from .codegen import Homotopy
-from .kernel_runtime import CHORD_TYPE, ENDPOINT_TYPE, NEWTON_TYPE, factorisation_size
+from .kernel_runtime import CHORD_TYPE, ENDPOINT_TYPE, LANE_TYPE, LANES, NEWTON_TYPE, factorisation_size, lane_layout
 
 
 class ReturnCode(IntEnum):
@@ -167,6 +171,31 @@ def _rk4(newton, x, t, h, data, k1, k2, k3, k4, xp, F):
     return True
 
 
+@numba.njit(**_inline)
+def _step_bounds(opts):
+    """The first correction's ratios beyond which the step factor's clamp decides (see ``_next_step``)."""
+    # the step factor 0.9 (pred_tol / first)^(1/5) is clamped to [0.5, growth]: beyond these ratios
+    # (a hair outside, so the clamp would decide anyway) it needs no pow, a tenth of a step's time
+    low = (0.5 / 0.9) ** 5 * (1.0 - 1e-9)
+    return low, (opts[_MAX_GROWTH] / 0.9) ** 5 * (1.0 + 1e-9), (1.0 / 0.9) ** 5 * (1.0 + 1e-9)
+
+
+@numba.njit(**_inline)
+def _next_step(h, first, rejected, opts, bounds):
+    """The step after an accepted one whose first Newton correction had size ``first``."""
+    low, high_grow, high_stay = bounds
+    # no growth right after a rejection: the error estimate was just wrong at this size
+    growth, high = (1.0, high_stay) if rejected else (opts[_MAX_GROWTH], high_grow)
+    ratio = opts[_PRED_TOL] / first if first > 0.0 else np.inf
+    if ratio >= high:
+        h *= growth
+    elif ratio <= low:
+        h *= 0.5
+    else:
+        h *= min(growth, max(0.5, 0.9 * ratio ** 0.2))
+    return min(h, opts[_MAX_STEP])
+
+
 # the generated functions of one homotopy (``codegen.Homotopy``)
 _HOMOTOPY = (NEWTON_TYPE, CHORD_TYPE, ENDPOINT_TYPE)
 # a worker's scratch, each its own array (views made per call would cost reference counting):
@@ -182,15 +211,12 @@ def track_path(newton, chord, endpoint, x, data, opts, info, k1, k2, k3, k4, xp,
     """
     n = x.shape[0]
     h = opts[_INIT_STEP]
-    min_step, max_step = opts[_MIN_STEP], opts[_MAX_STEP]
+    min_step = opts[_MIN_STEP]
     max_steps = int(opts[_MAX_STEPS])
-    pred_tol, corr_tol = opts[_PRED_TOL], opts[_CORR_TOL]
+    corr_tol = opts[_CORR_TOL]
     corr_iters = int(opts[_CORR_ITERS])
     hom_index = int(opts[_HOM_INDEX])
-    # the step factor 0.9 (pred_tol / first)^(1/5) is clamped to [0.5, growth]: beyond these ratios
-    # (a hair outside, so the clamp would decide anyway) it needs no pow, a tenth of a step's time
-    low = (0.5 / 0.9) ** 5 * (1.0 - 1e-9)
-    high_grow, high_stay = (opts[_MAX_GROWTH] / 0.9) ** 5 * (1.0 + 1e-9), (1.0 / 0.9) ** 5 * (1.0 + 1e-9)
+    bounds = _step_bounds(opts)
     t = 0.0
     steps = 0
     code = -1
@@ -250,18 +276,8 @@ def track_path(newton, chord, endpoint, x, data, opts, info, k1, k2, k3, k4, xp,
         if hom_index >= 0 and t > 0.9 and abs(x[hom_index]) < opts[_INF_TOL] * xnorm:
             code = _AT_INFINITY
             break
-        # no growth right after a rejection: the error estimate was just wrong at this size
-        growth, high = (1.0, high_stay) if rejected else (opts[_MAX_GROWTH], high_grow)
+        h = _next_step(h, first, rejected, opts, bounds)
         rejected = False
-        ratio = pred_tol / first if first > 0.0 else np.inf
-        if ratio >= high:
-            h *= growth
-        elif ratio <= low:
-            h *= 0.5
-        else:
-            h *= min(growth, max(0.5, 0.9 * ratio ** 0.2))
-        if h > max_step:
-            h = max_step
     info[1] = steps
     info[2] = t
     if code >= 0:
@@ -321,6 +337,253 @@ def refine_batch(newton, endpoint, x, data, data_row, opts, out_info, n_chunks):
             _refine(newton, endpoint, x[k], data[data_row[k]], opts, out_info[k], H, vel, F)
 
 
+# --- The tracker over SIMD lanes: LANES paths in lockstep, each with its own t, h, step count and
+# corrector, the generated lane steps computing all of them at once; a lane whose path has ended
+# is refilled from the chunk's queue. Per path it does what ``track_path`` does, operation for
+# operation, so a path's result does not depend on which lane, chunk or batch it ran in.
+
+# the per-lane state, ``state[row, lane]`` (flags as 1.0 / 0.0)
+(_LANE_PATH, _LANE_T, _LANE_H, _LANE_STEPS, _LANE_REJECTED, _LANE_ACTIVE, _LANE_OK, _LANE_ITERATING,
+ _LANE_CONVERGED, _LANE_FIRST, _LANE_PREVIOUS) = range(11)
+_LANE_STATE_ROWS = 11
+# the lanes' points and RK4 stages k1..k3 in Y[(q * n + i) * LANES + l] (k4 is the block's velocity)
+_Y_X, _Y_K1, _Y_K2, _Y_K3 = range(4)
+_LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, NEWTON_TYPE, ENDPOINT_TYPE)
+# a worker's lane scratch (``_lane_buffers``): B, Y, the state, and the refinement's H, velocity, F
+_LANE_BUFFERS = (_C1, _C1, types.float64[:, ::1], _C1, _C1, _C1)
+
+
+@numba.njit(**_inline)
+def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1):
+    """Give ``lane`` the next path of the queue [queue, hi) whose start is regular (the others end
+    SINGULAR at once, as in ``track_path``); returns the queue's new head."""
+    n_starts, n = starts.shape
+    row_data = lane_layout(n, data.shape[1])[2]
+    while queue < hi:
+        k = queue
+        queue += 1
+        x, s, path_data = out_x[k], starts[k % n_starts], data[k // n_starts]
+        for i in range(n):
+            x[i] = s[i]
+        if newton(x, 0.0, path_data, v1, F1, False) < 0.0:
+            info = out_info[k]
+            info[0], info[1], info[2], info[3], info[4] = _SINGULAR, 0.0, 0.0, np.inf, np.inf
+            continue
+        for i in range(n):
+            Y[(_Y_X * n + i) * LANES + lane] = x[i]
+            Y[(_Y_K1 * n + i) * LANES + lane] = v1[i]
+        for j in range(data.shape[1]):
+            B[(row_data + j) * LANES + lane] = path_data[j]
+        state[_LANE_PATH, lane] = k
+        state[_LANE_T, lane] = 0.0
+        state[_LANE_H, lane] = opts[_INIT_STEP]
+        state[_LANE_STEPS, lane] = 0.0
+        state[_LANE_REJECTED, lane] = 0.0
+        return queue
+    state[_LANE_PATH, lane] = -1.0
+    return queue
+
+
+@numba.njit(**_inline)
+def _lane_finish(lane, code, newton, endpoint, starts, data, opts, out_x, out_info, Y, state, H1, v1, F1):
+    """Write the lane's path out: its last point and (code, steps, t), refined at t = 1 unless ``code``
+    says how it failed."""
+    n_starts, n = starts.shape
+    k = int(state[_LANE_PATH, lane])
+    x, info = out_x[k], out_info[k]
+    for i in range(n):
+        x[i] = Y[(_Y_X * n + i) * LANES + lane]
+    info[1] = state[_LANE_STEPS, lane]
+    info[2] = state[_LANE_T, lane]
+    if code >= 0:
+        info[0], info[3], info[4] = code, np.inf, np.inf
+    else:
+        _refine(newton, endpoint, x, data[k // n_starts], opts, info, H1, v1, F1)
+
+
+@numba.njit(**_inline)
+def _lane_predict(lane_velocity, B, Y, state, n, ndata):
+    """RK4 from each lane's (t, x) over its h into the block's trial point; _LANE_OK: no stage was singular."""
+    row_x, row_t, _, row_v, _, row_out, _, _ = lane_layout(n, ndata)
+    for l in range(LANES):
+        h = state[_LANE_H, l]
+        B[row_t * LANES + l] = state[_LANE_T, l] + 0.5 * h
+        for i in range(n):
+            B[(row_x + i) * LANES + l] = Y[(_Y_X * n + i) * LANES + l] + 0.5 * h * Y[(_Y_K1 * n + i) * LANES + l]
+    lane_velocity(B)
+    for l in range(LANES):
+        h = state[_LANE_H, l]
+        state[_LANE_OK, l] = 1.0 if B[row_out * LANES + l].real >= 0.0 else 0.0
+        for i in range(n):
+            k2 = B[(row_v + i) * LANES + l]
+            Y[(_Y_K2 * n + i) * LANES + l] = k2
+            B[(row_x + i) * LANES + l] = Y[(_Y_X * n + i) * LANES + l] + 0.5 * h * k2
+    lane_velocity(B)
+    for l in range(LANES):
+        h = state[_LANE_H, l]
+        if B[row_out * LANES + l].real < 0.0:
+            state[_LANE_OK, l] = 0.0
+        B[row_t * LANES + l] = state[_LANE_T, l] + h
+        for i in range(n):
+            k3 = B[(row_v + i) * LANES + l]
+            Y[(_Y_K3 * n + i) * LANES + l] = k3
+            B[(row_x + i) * LANES + l] = Y[(_Y_X * n + i) * LANES + l] + h * k3
+    lane_velocity(B)
+    for l in range(LANES):
+        h = state[_LANE_H, l]
+        if B[row_out * LANES + l].real < 0.0:
+            state[_LANE_OK, l] = 0.0
+        for i in range(n):
+            k1, k2 = Y[(_Y_K1 * n + i) * LANES + l], Y[(_Y_K2 * n + i) * LANES + l]
+            k3, k4 = Y[(_Y_K3 * n + i) * LANES + l], B[(row_v + i) * LANES + l]
+            B[(row_x + i) * LANES + l] = Y[(_Y_X * n + i) * LANES + l] + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@numba.njit(**_inline)
+def _lane_judge(B, state, row_out, corr_tol, first):
+    """Read each iterating lane's correction size (after newton if ``first``, else after chord), as
+    ``track_path``'s corrector does: stop it on failure or convergence; True while any lane goes on."""
+    going = False
+    for l in range(LANES):
+        if state[_LANE_ITERATING, l] == 0.0:
+            continue
+        size = B[row_out * LANES + l].real
+        # singular or NaN; after chord, also not contracting (the prediction left the basin)
+        if size != size or (size < 0.0 if first else size > 0.5 * state[_LANE_PREVIOUS, l]):
+            state[_LANE_ITERATING, l] = 0.0
+            continue
+        if first:
+            state[_LANE_FIRST, l] = size
+        state[_LANE_PREVIOUS, l] = size
+        if size < corr_tol:
+            state[_LANE_CONVERGED, l] = 1.0
+            state[_LANE_ITERATING, l] = 0.0
+        else:
+            going = True
+    return going
+
+
+@numba.njit(**_inline)
+def _lane_correct(lane_newton, lane_chord, B, state, opts, n, ndata):
+    """The Newton corrector at t + h in every lane whose prediction held (one factorisation, then
+    chord iterations while any lane still iterates; a lane that stopped is masked); sets
+    _LANE_CONVERGED and _LANE_FIRST (the first correction's size)."""
+    row_out, row_mask = lane_layout(n, ndata)[5:7]
+    for l in range(LANES):
+        going = state[_LANE_ACTIVE, l] != 0.0 and state[_LANE_OK, l] != 0.0
+        state[_LANE_ITERATING, l] = 1.0 if going else 0.0
+        state[_LANE_CONVERGED, l] = 0.0
+        state[_LANE_FIRST, l] = 0.0
+        B[row_mask * LANES + l] = state[_LANE_ITERATING, l]
+    lane_newton(B)
+    iterating = _lane_judge(B, state, row_out, opts[_CORR_TOL], True)
+    for _ in range(1, int(opts[_CORR_ITERS])):
+        if not iterating:
+            break
+        for l in range(LANES):
+            B[row_mask * LANES + l] = state[_LANE_ITERATING, l]
+        lane_chord(B)
+        iterating = _lane_judge(B, state, row_out, opts[_CORR_TOL], False)
+
+
+@numba.njit(**_inline)
+def _lane_accept(lane, B, Y, state, opts, bounds, n, ndata):
+    """Take the lane's corrected point and velocity at t + h and choose its next step as
+    ``track_path`` does; returns a failure code, or -1 (the path goes on, or reached t = 1)."""
+    row_x, row_t, _, row_v = lane_layout(n, ndata)[:4]
+    t = B[row_t * LANES + lane].real
+    state[_LANE_T, lane] = t
+    xnorm = 0.0
+    for i in range(n):
+        x = B[(row_x + i) * LANES + lane]
+        Y[(_Y_X * n + i) * LANES + lane] = x
+        Y[(_Y_K1 * n + i) * LANES + lane] = B[(row_v + i) * LANES + lane]
+        a = max(abs(x.real), abs(x.imag))
+        if a > xnorm or a != a:
+            xnorm = a
+    if xnorm > opts[_MAX_NORM] or xnorm != xnorm:
+        return _DIVERGED
+    hom_index = int(opts[_HOM_INDEX])
+    if hom_index >= 0 and t > 0.9 and abs(Y[(_Y_X * n + hom_index) * LANES + lane]) < opts[_INF_TOL] * xnorm:
+        return _AT_INFINITY
+    state[_LANE_H, lane] = _next_step(state[_LANE_H, lane], state[_LANE_FIRST, lane],
+                                      state[_LANE_REJECTED, lane] != 0.0, opts, bounds)
+    state[_LANE_REJECTED, lane] = 0.0
+    return -1
+
+
+@numba.njit(types.void(*_LANE_HOMOTOPY, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
+                       types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64, *_LANE_BUFFERS),
+            **_hot)
+def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info, lo, hi,
+                B, Y, state, H1, v1, F1):
+    """Track paths lo..hi-1 of ``track_batch``'s numbering, LANES at a time (buffers: ``_lane_buffers``)."""
+    n, ndata = starts.shape[1], data.shape[1]
+    max_steps, min_step = opts[_MAX_STEPS], opts[_MIN_STEP]
+    bounds = _step_bounds(opts)
+    queue = lo
+    for lane in range(LANES):
+        queue = _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1)
+    while True:
+        live = False
+        for lane in range(LANES):
+            while state[_LANE_PATH, lane] >= 0.0:  # a path may end at its step limits: refill the lane
+                code = _MAX_STEPS_HIT if state[_LANE_STEPS, lane] >= max_steps else (
+                    _MIN_STEP_HIT if state[_LANE_H, lane] < min_step else -1)
+                if code < 0:
+                    break
+                _lane_finish(lane, code, newton, endpoint, starts, data, opts, out_x, out_info, Y, state, H1, v1, F1)
+                queue = _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1)
+            active = state[_LANE_PATH, lane] >= 0.0
+            state[_LANE_ACTIVE, lane] = 1.0 if active else 0.0
+            if active:
+                live = True
+                if state[_LANE_T, lane] + state[_LANE_H, lane] > 1.0:
+                    state[_LANE_H, lane] = 1.0 - state[_LANE_T, lane]
+                state[_LANE_STEPS, lane] += 1.0
+        if not live:
+            return
+        _lane_predict(lane_velocity, B, Y, state, n, ndata)
+        _lane_correct(lane_newton, lane_chord, B, state, opts, n, ndata)
+        for lane in range(LANES):
+            if state[_LANE_ACTIVE, lane] == 0.0:
+                continue
+            if state[_LANE_CONVERGED, lane] == 0.0:
+                state[_LANE_H, lane] *= 0.5
+                state[_LANE_REJECTED, lane] = 1.0
+                continue
+            code = _lane_accept(lane, B, Y, state, opts, bounds, n, ndata)
+            if code >= 0 or state[_LANE_T, lane] >= 1.0:
+                _lane_finish(lane, code, newton, endpoint, starts, data, opts, out_x, out_info, Y, state, H1, v1, F1)
+                queue = _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1)
+
+
+@numba.njit(**_inline)
+def _lane_buffers(n, ndata):
+    """One worker's lane block B (``lane_layout``), Y (``_Y_X``..), the lane state and the scalar
+    scratch of the endpoint refinement (H, velocity, factorisation)."""
+    c = np.complex128
+    return (np.zeros(lane_layout(n, ndata)[7] * LANES, c), np.zeros(4 * n * LANES, c),
+            np.zeros((_LANE_STATE_ROWS, LANES)), np.empty(n, c), np.empty(n, c), np.empty(factorisation_size(n), c))
+
+
+@numba.njit(
+    types.void(*_LANE_HOMOTOPY, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
+               types.complex128[:, ::1], types.float64[:, ::1], types.int64),
+    parallel=True, **_jit,
+)
+def track_lanes_batch(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info,
+                      n_chunks):
+    """``track_batch`` over lanes (``track_lanes``): the same paths, numbering and results."""
+    n_starts, n = starts.shape
+    total = n_starts * data.shape[0]
+    n_chunks = min(total, n_chunks)
+    for chunk in prange(n_chunks):
+        B, Y, state, H1, v1, F1 = _lane_buffers(n, data.shape[1])
+        track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info,
+                    chunk * total // n_chunks, (chunk + 1) * total // n_chunks, B, Y, state, H1, v1, F1)
+
+
 def chunk_count() -> int:
     """Work chunks per parallel call: enough for load balance, few enough to amortise set-up."""
     return 8 * numba.get_num_threads()
@@ -334,6 +597,10 @@ def track(homotopy: Homotopy, starts: np.ndarray, data: np.ndarray, options: Tra
     n_targets, (n_starts, n) = data.shape[0], starts.shape
     out_x = np.empty((n_targets * n_starts, n), np.complex128)
     out_info = np.empty((n_targets * n_starts, len(INFO_FIELDS)), np.float64)
-    if out_x.shape[0]:
-        track_batch(*homotopy, starts, data, options.as_array(), out_x, out_info, chunk_count())
+    if out_x.shape[0] and homotopy.lanes is not None and options.homogeneous_index < 0:
+        track_lanes_batch(*homotopy.lanes, homotopy.newton, homotopy.endpoint, starts, data, options.as_array(), out_x,
+                          out_info, chunk_count())
+    elif out_x.shape[0]:
+        track_batch(homotopy.newton, homotopy.chord, homotopy.endpoint, starts, data, options.as_array(), out_x,
+                    out_info, chunk_count())
     return out_x.reshape(n_targets, n_starts, n), out_info.reshape(n_targets, n_starts, len(INFO_FIELDS))

@@ -1,0 +1,135 @@
+"""The lane steps and the lane tracker against their scalar counterparts, bit for bit.
+
+The scalar steps are checked against sympy and numpy in test_systems.py; here the lane versions (LANES
+paths at once in a lane block) must give exactly what the scalar steps give per path, masked lanes must
+be left alone, and the lane tracker must end every path exactly as the scalar tracker does, failures
+included, whatever the chunking."""
+import numba
+import numpy as np
+import pytest
+
+from coopws import tracker
+from coopws.codegen import kernels_for
+from coopws.kernel_runtime import LANES, factorisation_size, lane_layout
+from coopws.robot_files import load_robot, parse_robot
+from coopws.solve import Solver
+from coopws.systems import coupled_system, ik_system
+from coopws.tracker import ReturnCode, TrackerOptions
+
+from .test_general_arms import arm_toml, random_arm
+
+PUMA = load_robot("puma3")
+
+
+def _general_arm(seed):
+    rng = np.random.default_rng(seed)
+    arm = random_arm(rng)
+    arm["rows"][0] = (-60.0,) + arm["rows"][0][1:]  # the twist that once crashed the generator
+    return parse_robot(arm_toml(arm, f"lanes-{seed}"), f"lanes-{seed}.toml")
+
+
+SYSTEMS = {
+    "planar": lambda: ik_system(load_robot("planar2")),
+    "puma": lambda: ik_system(PUMA),
+    "puma coupled tool": lambda: coupled_system(PUMA, "tool", PUMA, 180.0),
+    "general 3R": lambda: ik_system(_general_arm(5)),
+}
+
+
+def _block(system, x, t, data, mask):
+    n, ndata = system.n, data.shape[0]
+    rows = lane_layout(n, ndata)
+    B = np.zeros(rows[7] * LANES, complex)
+    for row, values in ((rows[0], x), (rows[1], t[None]), (rows[2], data), (rows[6], mask[None])):
+        B[row * LANES:(row + len(values)) * LANES] = np.asarray(values, complex).ravel()
+    return B, rows
+
+
+def _rows(B, row, count):
+    return B[row * LANES:(row + count) * LANES].reshape(count, LANES)
+
+
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_lane_steps_equal_the_scalar_steps_per_lane(name):
+    system = SYSTEMS[name]()
+    hom = kernels_for(system).param
+    n, ndata = system.n, 2 * len(system.params)
+    rng = np.random.default_rng(7)
+    x = rng.standard_normal((n, LANES)) + 1j * rng.standard_normal((n, LANES))
+    data = rng.standard_normal((ndata, LANES)) + 1j * rng.standard_normal((ndata, LANES))
+    t = rng.uniform(0, 1, LANES)
+    mask = np.array([1, 1, 0, 1, 0, 1, 1, 1], float)[:LANES]
+    B, rows = _block(system, x, t, data, mask)
+    hom.lanes.velocity(B)
+    velocity, velocity_out = _rows(B, rows[3], n).copy(), _rows(B, rows[5], 1)[0].real.copy()
+    assert np.array_equal(_rows(B, rows[0], n), x)  # the velocity moves nothing
+    hom.lanes.newton(B)
+    newton_x, newton_out = _rows(B, rows[0], n).copy(), _rows(B, rows[5], 1)[0].real.copy()
+    hom.lanes.chord(B)
+    chord_x, chord_out = _rows(B, rows[0], n).copy(), _rows(B, rows[5], 1)[0].real.copy()
+    for lane in range(LANES):
+        xv, vel, F = x[:, lane].copy(), np.empty(n, complex), np.empty(factorisation_size(n), complex)
+        row = data[:, lane].copy()
+        assert hom.newton(xv, t[lane], row, vel, F, False) == velocity_out[lane]
+        assert np.array_equal(vel, velocity[:, lane])
+        size = hom.newton(xv, t[lane], row, vel, F, True)
+        if not mask[lane]:
+            assert np.array_equal(newton_x[:, lane], x[:, lane]) and np.array_equal(chord_x[:, lane], x[:, lane])
+            continue
+        assert size == newton_out[lane] and np.array_equal(xv, newton_x[:, lane])
+        assert hom.chord(xv, t[lane], row, F) == chord_out[lane] and np.array_equal(xv, chord_x[:, lane])
+
+
+def _scalar(homotopy):
+    return homotopy._replace(lanes=None)
+
+
+@pytest.mark.parametrize("name, options, ending", [
+    ("puma", TrackerOptions(), "DIVERGED"),  # the z axis
+    ("general 3R", TrackerOptions(), "SUCCESS"),
+    ("puma", TrackerOptions(max_steps=6), "MAX_STEPS"),  # many paths end mid-chunk
+    ("general 3R", TrackerOptions(min_step=0.05, initial_step=0.08), "MIN_STEP"),
+])
+def test_lane_tracker_ends_every_path_as_the_scalar_tracker(name, options, ending):
+    system = SYSTEMS[name]()
+    solver = Solver(system, seed=0)
+    rng = np.random.default_rng(3)
+    half = 0.9 if name == "puma" else 1.0
+    targets = rng.uniform(-half, half, (600, 3))
+    targets[:20, :2] = 0.0  # the PUMA's z axis: its paths fail
+    p_star = np.broadcast_to(solver.start.p_star, (len(targets), solver.start.p_star.size))
+    data = np.concatenate([p_star, targets], axis=1)
+    starts = solver.start.solutions
+    hom = solver.kernels.param
+    x_scalar, info_scalar = tracker.track(_scalar(hom), starts, data, options)
+    x_lanes, info_lanes = tracker.track(hom, starts, data, options)
+    np.testing.assert_array_equal(info_lanes, info_scalar)
+    np.testing.assert_array_equal(x_lanes, x_scalar)
+    codes = ReturnCode.counts(info_lanes[..., 0].ravel())
+    assert codes.get("SUCCESS", 0) > 0 and codes.get(ending, 0) > 0, codes
+    # another chunking (one chunk, one thread) changes nothing either
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        x_one, info_one = np.empty_like(x_lanes.reshape(-1, system.n)), np.empty_like(info_lanes.reshape(-1, 5))
+        tracker.track_lanes_batch(*hom.lanes, hom.newton, hom.endpoint, starts, np.ascontiguousarray(data),
+                                  options.as_array(), x_one, info_one, 1)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(info_one, info_lanes.reshape(-1, 5))
+    np.testing.assert_array_equal(x_one, x_lanes.reshape(-1, system.n))
+
+
+def test_singular_starts_end_at_once_in_lanes_as_in_scalar():
+    """A start where Hx is singular ends SINGULAR after 0 steps, and its lane goes on with the next path."""
+    system = ik_system(PUMA)
+    solver = Solver(system, seed=0)
+    starts = np.vstack([solver.start.solutions, np.zeros((1, system.n))])  # x = 0: the Pythagorean rows vanish
+    targets = np.random.default_rng(1).uniform(-0.9, 0.9, (40, 3))
+    data = np.concatenate([np.broadcast_to(solver.start.p_star, (40, solver.start.p_star.size)), targets], axis=1)
+    hom = solver.kernels.param
+    x_scalar, info_scalar = tracker.track(_scalar(hom), starts, data, solver.options)
+    x_lanes, info_lanes = tracker.track(hom, starts, data, solver.options)
+    assert (info_lanes[:, -1, 0] == ReturnCode.SINGULAR).all() and (info_lanes[:, -1, 1] == 0).all()
+    np.testing.assert_array_equal(info_lanes, info_scalar)
+    np.testing.assert_array_equal(x_lanes, x_scalar)
