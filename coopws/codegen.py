@@ -102,29 +102,47 @@ def _body(names, exprs):
 
 class _Memory:
     """Where a generated function reads and writes: one path's arrays (``xv``, ``data``, ``vel``,
-    ``F``, ``H``; the result returned), or, with ``lanes``, lane ``l`` of the lane block ``B`` (rows
-    of ``LANES`` values at the offsets of ``kernel_runtime.lane_layout``; the result stored in its
-    row, the update applied only to lanes whose mask row is set)."""
+    ``F``, ``H``; the result returned), or, with ``lanes``, lane ``l`` of the lane block ``B``
+    (``kernel_runtime.lane_layout``: each row's real parts, then its imaginary parts; the result
+    stored in its row, the update applied only to lanes whose mask is set)."""
 
     def __init__(self, n: int = 0, ndata: int = 0, lanes: bool = False):
         self.lanes = lanes
         if lanes:
             self.rows = dict(zip(("xv", "t", "data", "vel", "F", "out", "mask"), lane_layout(n, ndata)))
 
-    def at(self, array: str, k: int) -> str:
-        return f"B[{(self.rows[array] + k) * LANES} + l]" if self.lanes else f"{array}[{k}]"
+    def _part(self, array: str, k: int, imag: bool) -> str:
+        return f"B[{(2 * (self.rows[array] + k) + imag) * LANES} + l]"
 
-    def result(self, expr: str) -> str:
-        return f"    {self.at('out', 0)} = {expr}" if self.lanes else f"    return {expr}"
+    def load(self, array: str, k: int) -> str:
+        if not self.lanes:
+            return f"{array}[{k}]"
+        return f"complex({self._part(array, k, False)}, {self._part(array, k, True)})"
 
-    def store_x(self, i: int, new: str, old: str) -> str:
-        return f"    {self.at('xv', i)} = select({'ok & act' if self.lanes else 'ok'}, {new}, {old})"
+    def load_real(self, array: str, k: int) -> str:
+        return self._part(array, k, False) if self.lanes else f"{array}[{k}].real"
+
+    def store(self, array: str, k: int, expr: str) -> list[str]:
+        if not self.lanes:
+            return [f"    {array}[{k}] = {expr}"]
+        value = f"st_{array}_{k}"
+        return [f"    {value} = {expr}", f"    {self._part(array, k, False)} = {value}.real",
+                f"    {self._part(array, k, True)} = {value}.imag"]
+
+    def store_real(self, array: str, k: int, expr: str) -> list[str]:
+        return [f"    {self._part(array, k, False)} = {expr}"] if self.lanes else [f"    {array}[{k}] = {expr}"]
+
+    def result(self, expr: str) -> list[str]:
+        return self.store_real("out", 0, expr) if self.lanes else [f"    return {expr}"]
+
+    def store_x(self, i: int, new: str, old: str) -> list[str]:
+        return self.store("xv", i, f"select({'ok & act' if self.lanes else 'ok'}, {new}, {old})")
 
     def function(self, name: str, args: str, body: list) -> list:
         """The function's source: scalar, or the body once per lane in a loop the compiler vectorises."""
         if not self.lanes:
             return [f"def {name}({args}):"] + body
-        head = [f"    t = {self.at('t', 0)}.real", f"    act = {self.at('mask', 0)}.real != 0.0"]
+        head = [f"    t = {self.load_real('t', 0)}", f"    act = {self.load_real('mask', 0)} != 0.0"]
         return [f"def {name}(B):", f"    for l in range({LANES}):"] + _indent(head + body)
 
 
@@ -147,9 +165,10 @@ def _param_parts(system: PolynomialSystem) -> _Parts:
     dps = sp.symbols(" ".join(f"dp_{p}" for p in system.params), seq=True)
 
     def prelude(mem):
-        lines = [f"    {u} = {mem.at('xv', i)}" for i, u in enumerate(system.unknowns)]
+        lines = [f"    {u} = {mem.load('xv', i)}" for i, u in enumerate(system.unknowns)]
         for k, p in enumerate(system.params):
-            start, end = mem.at("data", k), mem.at("data", npar + k)
+            start, end = f"data_{k}", f"data_{npar + k}"
+            lines += [f"    {start} = {mem.load('data', k)}", f"    {end} = {mem.load('data', npar + k)}"]
             lines += [f"    {p} = (1.0 - t) * {start} + t * {end}", f"    {dps[k]} = {end} - {start}"]
         return lines
 
@@ -170,9 +189,9 @@ def _total_degree_parts(system: PolynomialSystem) -> _Parts:
     unknowns = list(system.unknowns) + [x0]
 
     def prelude(mem):
-        lines = [f"    {u} = {mem.at('xv', i)}" for i, u in enumerate(unknowns)] + [f"    gamma = {mem.at('data', 0)}"]
-        lines += [f"    {r[j]} = {mem.at('data', 1 + j)}" for j in range(n + 1)]
-        return lines + [f"    {p} = {mem.at('data', n + 2 + k)}" for k, p in enumerate(system.params)]
+        lines = [f"    {u} = {mem.load('xv', i)}" for i, u in enumerate(unknowns)] + [f"    gamma = {mem.load('data', 0)}"]
+        lines += [f"    {r[j]} = {mem.load('data', 1 + j)}" for j in range(n + 1)]
+        return lines + [f"    {p} = {mem.load('data', n + 2 + k)}" for k, p in enumerate(system.params)]
 
     H, Ht = [], []
     for i, (f, d) in enumerate(zip(system.equations, system.degrees)):
@@ -361,17 +380,19 @@ class _LinearAlgebra:
 
 def _store(mem, names):
     """Lines storing the factorisation's values (``factor_names``) in F: flags as 1.0 or 0.0."""
-    return [f"    {mem.at('F', k)} = select({v}, 1.0, 0.0)" if flag else f"    {mem.at('F', k)} = {v}"
-            for k, (v, flag) in enumerate(names)]
+    lines = []
+    for k, (v, flag) in enumerate(names):
+        lines += mem.store_real("F", k, f"select({v}, 1.0, 0.0)") if flag else mem.store("F", k, v)
+    return lines
 
 
 def _load(mem, names):
-    return [f"    {v} = {mem.at('F', k)}.real != 0.0" if flag else f"    {v} = {mem.at('F', k)}"
+    return [f"    {v} = {mem.load_real('F', k)} != 0.0" if flag else f"    {v} = {mem.load('F', k)}"
             for k, (v, flag) in enumerate(names)]
 
 
 def _store_values(mem, target, names, zeros):
-    return [f"    {mem.at(target, k)} = {'0j' if v in zeros else v}" for k, v in enumerate(names)]
+    return [line for k, v in enumerate(names) for line in mem.store(target, k, "0j" if v in zeros else v)]
 
 
 def _indent(lines):
@@ -416,10 +437,10 @@ def _steps_source(parts: _Parts, prefix: str, u: _Unrolled, mem: _Memory) -> lis
     read = parts.prelude(mem)
     step = _update_lines(mem, parts.unknowns, u.step)
     velocity = read + u.full + u.factor_and_velocity + _store_values(mem, "vel", u.velocity, u.zeros)
-    newton = velocity + u.update + _store(mem, u.stored) + step + [mem.result("select(ok, size, -1.0)")]
-    chord = read + u.residual + _load(mem, u.stored) + u.update + ["    ok = True"] + step + [mem.result("size")]
+    newton = velocity + u.update + _store(mem, u.stored) + step + mem.result("select(ok, size, -1.0)")
+    chord = read + u.residual + _load(mem, u.stored) + u.update + ["    ok = True"] + step + mem.result("size")
     if mem.lanes:
-        return [("LANE_SIG", mem.function(f"{prefix}_lanes_velocity", "", velocity + [mem.result("select(ok, 0.0, -1.0)")])),
+        return [("LANE_SIG", mem.function(f"{prefix}_lanes_velocity", "", velocity + mem.result("select(ok, 0.0, -1.0)"))),
                 ("LANE_SIG", mem.function(f"{prefix}_lanes_newton", "", newton)),
                 ("LANE_SIG", mem.function(f"{prefix}_lanes_chord", "", chord))]
     newton = velocity + ["    if not update:", "        return select(ok, 0.0, -1.0)"] + newton[len(velocity):]
@@ -448,7 +469,7 @@ def _update_lines(mem, unknowns, dx):
     """x <- x - dx unless not ok; size = |dx| / (1 + |x|) in the max-abs-part norm (NaN kept)."""
     lines = ["    dx_norm = 0.0", "    x_norm = 0.0"]
     for i, (u, d) in enumerate(zip(unknowns, dx)):
-        lines += [f"    new_{i} = {u} - {d}", mem.store_x(i, f"new_{i}", u),
+        lines += [f"    new_{i} = {u} - {d}", *mem.store_x(i, f"new_{i}", u),
                   f"    dx_norm = max_abs(dx_norm, {d})", f"    x_norm = max_abs(x_norm, new_{i})"]
     return lines + ["    size = dx_norm / (1.0 + x_norm)"]
 

@@ -17,7 +17,7 @@ CHORD_SIG = types.float64(_C1, types.float64, _C1, _C1)
 # endpoint(x, t, data, H, F) -> the 1-norm condition number of Hx (inf if singular); H written, F scratch
 ENDPOINT_SIG = types.float64(_C1, types.float64, _C1, _C1, _C1)
 # the lane steps, f(B): LANES paths at once in the lane block B (see ``lane_layout``)
-LANE_SIG = types.void(_C1)
+LANE_SIG = types.void(types.float64[::1])
 NEWTON_TYPE = types.FunctionType(NEWTON_SIG)
 LANE_TYPE = types.FunctionType(LANE_SIG)
 CHORD_TYPE = types.FunctionType(CHORD_SIG)
@@ -30,18 +30,20 @@ def factorisation_size(n):
     return 2 * n * n + 4 * n
 
 
+_dense = dict(cache=True, nogil=True, error_model="numpy")
 # paths per lane block: two 256-bit registers of doubles per row (the compiler's preferred width on AVX-512)
 LANES = 8
 
 
 @numba.njit(cache=True)
 def lane_layout(n, ndata):
-    """Row offsets in a lane block (a flat array of rows of LANES values, lane l of row r at
-    r * LANES + l): the trial point (n rows, updated in place), t (real part), the data row
-    (ndata), the velocity (n), the factorisation (``factorisation_size(n)``), the step's result
-    (as the scalar steps return it), the update mask (lanes with real part 0 are left as they are);
-    then the number of rows. One base array with offsets known when the kernel is generated: the
-    compiler can prove the lanes independent without run-time alias checks."""
+    """Row offsets in a lane block, a flat float64 array of complex rows, each LANES real parts then
+    LANES imaginary parts (lane l of row r: 2 r LANES + l and (2 r + 1) LANES + l): the trial point
+    (n rows, updated in place), t, the data row (ndata), the velocity (n), the factorisation
+    (``factorisation_size(n)``), the step's result (as the scalar steps return it), the update mask
+    (lanes with 0 are left as they are); then the number of rows. Split parts load without shuffles,
+    and one base array with offsets known when the kernel is generated lets the compiler prove the
+    lanes independent without run-time alias checks."""
     t = n
     data = t + 1
     vel = data + ndata
@@ -49,6 +51,18 @@ def lane_layout(n, ndata):
     out = f + factorisation_size(n)
     mask = out + 1
     return 0, t, data, vel, f, out, mask, mask + 1
+
+
+@numba.njit(inline="always", **_dense)
+def lane_get(B, row, lane):
+    """Lane ``lane`` of complex row ``row`` of a lane block."""
+    return complex(B[2 * row * LANES + lane], B[(2 * row + 1) * LANES + lane])
+
+
+@numba.njit(inline="always", **_dense)
+def lane_set(B, row, lane, z):
+    B[2 * row * LANES + lane] = z.real
+    B[(2 * row + 1) * LANES + lane] = z.imag
 
 
 @intrinsic
@@ -59,9 +73,6 @@ def select(typingctx, flag, a, b):
         return builder.select(args[0], args[1], args[2])
     value = typingctx.unify_types(a, b)
     return value(flag, value, value), lower
-
-
-_dense = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @numba.njit(**_dense)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .robots import Robot
@@ -19,12 +20,29 @@ REAL_TOL = 1e-8
 TWO_PI = 2.0 * np.pi
 
 
-def max_imag(x: np.ndarray) -> np.ndarray:
-    return np.abs(x.imag).max(axis=-1)
+@numba.njit(cache=True, nogil=True)
+def _imag_and_modulus(x):
+    """max_i |Im x_i| and max_i |x_i| over the last axis of a (T, S, n) array, NaN kept (one pass:
+    numpy's reductions made realness a tenth of a study's time)."""
+    n_targets, n_paths, n = x.shape
+    imag, modulus = np.empty((n_targets, n_paths)), np.empty((n_targets, n_paths))
+    for t in range(n_targets):
+        for s in range(n_paths):
+            m_imag, m_abs = 0.0, 0.0
+            for i in range(n):
+                a, b = abs(x[t, s, i].imag), abs(x[t, s, i])
+                if a > m_imag or a != a:
+                    m_imag = a
+                if b > m_abs or b != b:
+                    m_abs = b
+            imag[t, s], modulus[t, s] = m_imag, m_abs
+    return imag, modulus
 
 
-def is_real(x: np.ndarray, tol: float = REAL_TOL) -> np.ndarray:
-    return max_imag(x) <= tol * np.maximum(1.0, np.abs(x).max(axis=-1))
+def realness(x: np.ndarray, tol: float = REAL_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """(is real, max |Im x_i|) per endpoint of a (T, S, n) array (README, Conventions)."""
+    imag, modulus = _imag_and_modulus(x)
+    return imag <= tol * np.maximum(1.0, modulus), imag
 
 
 def joint_angles(x: np.ndarray, robot: Robot, first: int = 0) -> np.ndarray:
@@ -91,7 +109,8 @@ class IKCounts:
 def ik_counts(result: SolveResult, robot: Robot, first: int = 0) -> IKCounts:
     ok = result.codes == ReturnCode.SUCCESS
     x = result.x[..., 2 * first: 2 * (first + robot.n)]
-    real = ok & is_real(x)
+    real, imag = realness(x)
+    real &= ok
     q_raw = joint_angles(x, robot)
     weight = np.where(real, configuration_weight(q_raw, robot), 0)
     q = first_representative(q_raw, robot.limits_rad)
@@ -104,7 +123,7 @@ def ik_counts(result: SolveResult, robot: Robot, first: int = 0) -> IKCounts:
         q=q,
         real=real,
         weight=weight,
-        max_imag=max_imag(x),
+        max_imag=imag,
         singular=result.singular,
         retried=result.retried,
     )

@@ -22,9 +22,8 @@ from .multiplicity import (
     configuration_weight,
     first_representative,
     ik_counts,
-    is_real,
     joint_angles,
-    max_imag,
+    realness,
 )
 from .errors import InputError
 from .robots import Robot, Segment
@@ -234,8 +233,8 @@ class CoupledCounts:
 
 def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bool = False) -> CoupledCounts:
     """m_f and n_pairs from the coupled system's endpoints (unknowns: robot 1's pairs, then robot 2's)."""
-    ok = result.codes == ReturnCode.SUCCESS
-    real = ok & is_real(result.x)
+    real, imag = realness(result.x)
+    real &= result.codes == ReturnCode.SUCCESS
     q1_raw = joint_angles(result.x, robot1)
     q2_raw = joint_angles(result.x, robot2, first=robot1.n)
     w1 = np.where(real, configuration_weight(q1_raw, robot1), 0)
@@ -254,4 +253,4 @@ def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bo
         counted[:, j] = pair[:, j] & ~seen
     m_f = (w1 * counted).sum(axis=1)
     return CoupledCounts(m_f, n_pairs, result.paths, result.failed, result.singular, first_representative(q1_raw, robot1.limits_rad),
-                         first_representative(q2_raw, robot2.limits_rad), real, w1, w2, max_imag(result.x))
+                         first_representative(q2_raw, robot2.limits_rad), real, w1, w2, imag)

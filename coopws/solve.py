@@ -11,6 +11,7 @@ import sys
 from dataclasses import dataclass
 from functools import lru_cache
 
+import numba
 import numpy as np
 
 from .codegen import cache_dir, kernel_path, kernels_for
@@ -19,6 +20,7 @@ from .systems import PolynomialSystem
 from .tracker import ReturnCode, TrackerOptions, track
 
 DUPLICATE_TOL = 1e-7
+_SUCCESS, _DUPLICATE = int(ReturnCode.SUCCESS), int(ReturnCode.DUPLICATE)
 
 
 @dataclass
@@ -50,14 +52,31 @@ class SolveResult:
         return ReturnCode.counts(self.codes)
 
 
-def mark_duplicates(x: np.ndarray, codes: np.ndarray) -> None:
-    """Set DUPLICATE on every successful endpoint equal to an earlier one of the same target."""
-    n_paths = x.shape[1]
-    scale = 1.0 + np.abs(x).max(axis=2)
-    for j in range(1, n_paths):
-        diff = np.abs(x[:, :j, :] - x[:, j : j + 1, :]).max(axis=2)
-        same = (diff <= DUPLICATE_TOL * scale[:, j : j + 1]) & (codes[:, :j] == ReturnCode.SUCCESS)
-        codes[same.any(axis=1) & (codes[:, j] == ReturnCode.SUCCESS), j] = ReturnCode.DUPLICATE
+@numba.njit(cache=True, nogil=True)
+def mark_duplicates(x, codes):
+    """Set DUPLICATE on every successful endpoint equal to an earlier successful one of the same target:
+    max_k |x_ik - x_jk| <= DUPLICATE_TOL (1 + max_k |x_jk|)."""
+    n_targets, n_paths, n = x.shape
+    for t in range(n_targets):
+        for j in range(1, n_paths):
+            if codes[t, j] != _SUCCESS:
+                continue
+            scale = 0.0
+            for k in range(n):
+                a = abs(x[t, j, k])
+                if a > scale or a != a:
+                    scale = a
+            for i in range(j):
+                if codes[t, i] != _SUCCESS:
+                    continue
+                diff = 0.0
+                for k in range(n):
+                    a = abs(x[t, i, k] - x[t, j, k])
+                    if a > diff or a != a:
+                        diff = a
+                if diff <= DUPLICATE_TOL * (1.0 + scale):
+                    codes[t, j] = _DUPLICATE
+                    break
 
 
 class Solver:

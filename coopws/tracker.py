@@ -23,7 +23,8 @@ import numpy as np
 from numba import prange, types
 
 from .codegen import Homotopy
-from .kernel_runtime import CHORD_TYPE, ENDPOINT_TYPE, LANE_TYPE, LANES, NEWTON_TYPE, factorisation_size, lane_layout
+from .kernel_runtime import (CHORD_TYPE, ENDPOINT_TYPE, LANE_TYPE, LANES, NEWTON_TYPE, factorisation_size, lane_get,
+                             lane_layout, lane_set)
 
 
 class ReturnCode(IntEnum):
@@ -350,7 +351,7 @@ _LANE_STATE_ROWS = 11
 _Y_X, _Y_K1, _Y_K2, _Y_K3 = range(4)
 _LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, NEWTON_TYPE, ENDPOINT_TYPE)
 # a worker's lane scratch (``_lane_buffers``): B, Y, the state, and the refinement's H, velocity, F
-_LANE_BUFFERS = (_C1, _C1, types.float64[:, ::1], _C1, _C1, _C1)
+_LANE_BUFFERS = (types.float64[::1], _C1, types.float64[:, ::1], _C1, _C1, _C1)
 
 
 @numba.njit(**_inline)
@@ -373,7 +374,7 @@ def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B
             Y[(_Y_X * n + i) * LANES + lane] = x[i]
             Y[(_Y_K1 * n + i) * LANES + lane] = v1[i]
         for j in range(data.shape[1]):
-            B[(row_data + j) * LANES + lane] = path_data[j]
+            lane_set(B, row_data + j, lane, path_data[j])
         state[_LANE_PATH, lane] = k
         state[_LANE_T, lane] = 0.0
         state[_LANE_H, lane] = opts[_INIT_STEP]
@@ -407,36 +408,36 @@ def _lane_predict(lane_velocity, B, Y, state, n, ndata):
     row_x, row_t, _, row_v, _, row_out, _, _ = lane_layout(n, ndata)
     for l in range(LANES):
         h = state[_LANE_H, l]
-        B[row_t * LANES + l] = state[_LANE_T, l] + 0.5 * h
+        B[2 * row_t * LANES + l] = state[_LANE_T, l] + 0.5 * h
         for i in range(n):
-            B[(row_x + i) * LANES + l] = Y[(_Y_X * n + i) * LANES + l] + 0.5 * h * Y[(_Y_K1 * n + i) * LANES + l]
+            lane_set(B, row_x + i, l, Y[(_Y_X * n + i) * LANES + l] + 0.5 * h * Y[(_Y_K1 * n + i) * LANES + l])
     lane_velocity(B)
     for l in range(LANES):
         h = state[_LANE_H, l]
-        state[_LANE_OK, l] = 1.0 if B[row_out * LANES + l].real >= 0.0 else 0.0
+        state[_LANE_OK, l] = 1.0 if B[2 * row_out * LANES + l] >= 0.0 else 0.0
         for i in range(n):
-            k2 = B[(row_v + i) * LANES + l]
+            k2 = lane_get(B, row_v + i, l)
             Y[(_Y_K2 * n + i) * LANES + l] = k2
-            B[(row_x + i) * LANES + l] = Y[(_Y_X * n + i) * LANES + l] + 0.5 * h * k2
+            lane_set(B, row_x + i, l, Y[(_Y_X * n + i) * LANES + l] + 0.5 * h * k2)
     lane_velocity(B)
     for l in range(LANES):
         h = state[_LANE_H, l]
-        if B[row_out * LANES + l].real < 0.0:
+        if B[2 * row_out * LANES + l] < 0.0:
             state[_LANE_OK, l] = 0.0
-        B[row_t * LANES + l] = state[_LANE_T, l] + h
+        B[2 * row_t * LANES + l] = state[_LANE_T, l] + h
         for i in range(n):
-            k3 = B[(row_v + i) * LANES + l]
+            k3 = lane_get(B, row_v + i, l)
             Y[(_Y_K3 * n + i) * LANES + l] = k3
-            B[(row_x + i) * LANES + l] = Y[(_Y_X * n + i) * LANES + l] + h * k3
+            lane_set(B, row_x + i, l, Y[(_Y_X * n + i) * LANES + l] + h * k3)
     lane_velocity(B)
     for l in range(LANES):
         h = state[_LANE_H, l]
-        if B[row_out * LANES + l].real < 0.0:
+        if B[2 * row_out * LANES + l] < 0.0:
             state[_LANE_OK, l] = 0.0
         for i in range(n):
             k1, k2 = Y[(_Y_K1 * n + i) * LANES + l], Y[(_Y_K2 * n + i) * LANES + l]
-            k3, k4 = Y[(_Y_K3 * n + i) * LANES + l], B[(row_v + i) * LANES + l]
-            B[(row_x + i) * LANES + l] = Y[(_Y_X * n + i) * LANES + l] + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            k3, k4 = Y[(_Y_K3 * n + i) * LANES + l], lane_get(B, row_v + i, l)
+            lane_set(B, row_x + i, l, Y[(_Y_X * n + i) * LANES + l] + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
 
 
 @numba.njit(**_inline)
@@ -447,7 +448,7 @@ def _lane_judge(B, state, row_out, corr_tol, first):
     for l in range(LANES):
         if state[_LANE_ITERATING, l] == 0.0:
             continue
-        size = B[row_out * LANES + l].real
+        size = B[2 * row_out * LANES + l]
         # singular or NaN; after chord, also not contracting (the prediction left the basin)
         if size != size or (size < 0.0 if first else size > 0.5 * state[_LANE_PREVIOUS, l]):
             state[_LANE_ITERATING, l] = 0.0
@@ -474,14 +475,14 @@ def _lane_correct(lane_newton, lane_chord, B, state, opts, n, ndata):
         state[_LANE_ITERATING, l] = 1.0 if going else 0.0
         state[_LANE_CONVERGED, l] = 0.0
         state[_LANE_FIRST, l] = 0.0
-        B[row_mask * LANES + l] = state[_LANE_ITERATING, l]
+        B[2 * row_mask * LANES + l] = state[_LANE_ITERATING, l]
     lane_newton(B)
     iterating = _lane_judge(B, state, row_out, opts[_CORR_TOL], True)
     for _ in range(1, int(opts[_CORR_ITERS])):
         if not iterating:
             break
         for l in range(LANES):
-            B[row_mask * LANES + l] = state[_LANE_ITERATING, l]
+            B[2 * row_mask * LANES + l] = state[_LANE_ITERATING, l]
         lane_chord(B)
         iterating = _lane_judge(B, state, row_out, opts[_CORR_TOL], False)
 
@@ -491,13 +492,13 @@ def _lane_accept(lane, B, Y, state, opts, bounds, n, ndata):
     """Take the lane's corrected point and velocity at t + h and choose its next step as
     ``track_path`` does; returns a failure code, or -1 (the path goes on, or reached t = 1)."""
     row_x, row_t, _, row_v = lane_layout(n, ndata)[:4]
-    t = B[row_t * LANES + lane].real
+    t = B[2 * row_t * LANES + lane]
     state[_LANE_T, lane] = t
     xnorm = 0.0
     for i in range(n):
-        x = B[(row_x + i) * LANES + lane]
+        x = lane_get(B, row_x + i, lane)
         Y[(_Y_X * n + i) * LANES + lane] = x
-        Y[(_Y_K1 * n + i) * LANES + lane] = B[(row_v + i) * LANES + lane]
+        Y[(_Y_K1 * n + i) * LANES + lane] = lane_get(B, row_v + i, lane)
         a = max(abs(x.real), abs(x.imag))
         if a > xnorm or a != a:
             xnorm = a
@@ -563,7 +564,7 @@ def _lane_buffers(n, ndata):
     """One worker's lane block B (``lane_layout``), Y (``_Y_X``..), the lane state and the scalar
     scratch of the endpoint refinement (H, velocity, factorisation)."""
     c = np.complex128
-    return (np.zeros(lane_layout(n, ndata)[7] * LANES, c), np.zeros(4 * n * LANES, c),
+    return (np.zeros(2 * lane_layout(n, ndata)[7] * LANES), np.zeros(4 * n * LANES, c),
             np.zeros((_LANE_STATE_ROWS, LANES)), np.empty(n, c), np.empty(n, c), np.empty(factorisation_size(n), c))
 
 

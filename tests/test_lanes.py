@@ -37,16 +37,21 @@ SYSTEMS = {
 
 
 def _block(system, x, t, data, mask):
+    """A lane block (``lane_layout``: each row's real parts, then its imaginary parts) holding these inputs."""
     n, ndata = system.n, data.shape[0]
     rows = lane_layout(n, ndata)
-    B = np.zeros(rows[7] * LANES, complex)
+    B = np.zeros(2 * rows[7] * LANES)
     for row, values in ((rows[0], x), (rows[1], t[None]), (rows[2], data), (rows[6], mask[None])):
-        B[row * LANES:(row + len(values)) * LANES] = np.asarray(values, complex).ravel()
+        values = np.asarray(values, complex)
+        for k in range(values.shape[0]):
+            B[2 * (row + k) * LANES:(2 * (row + k) + 1) * LANES] = values[k].real
+            B[(2 * (row + k) + 1) * LANES:(2 * (row + k) + 2) * LANES] = values[k].imag
     return B, rows
 
 
 def _rows(B, row, count):
-    return B[row * LANES:(row + count) * LANES].reshape(count, LANES)
+    parts = B[2 * row * LANES:2 * (row + count) * LANES].reshape(count, 2, LANES)
+    return parts[:, 0] + 1j * parts[:, 1]
 
 
 @pytest.mark.parametrize("name", SYSTEMS)
