@@ -20,13 +20,13 @@ REAL_TOL = 1e-8
 TWO_PI = 2.0 * np.pi
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, parallel=True)
 def _imag_and_modulus(x):
     """max_i |Im x_i| and max_i |x_i| over the last axis of a (T, S, n) array, NaN kept (one pass:
     numpy's reductions made realness a tenth of a study's time)."""
     n_targets, n_paths, n = x.shape
     imag, modulus = np.empty((n_targets, n_paths)), np.empty((n_targets, n_paths))
-    for t in range(n_targets):
+    for t in numba.prange(n_targets):
         for s in range(n_paths):
             m_imag, m_abs = 0.0, 0.0
             for i in range(n):
@@ -52,20 +52,38 @@ def joint_angles(x: np.ndarray, robot: Robot, first: int = 0) -> np.ndarray:
     return np.arctan2(cs[..., 1::2], cs[..., 0::2]) - robot.offsets_rad
 
 
-def representative_counts(q: np.ndarray, limits: np.ndarray) -> np.ndarray:
-    """How many q + 2πk lie in [min, max], per joint."""
-    lo, hi = limits[:, 0], limits[:, 1]
-    k_lo = np.ceil((lo - q) / TWO_PI)
-    k_hi = np.floor((hi - q) / TWO_PI)
-    return np.maximum(0, k_hi - k_lo + 1).astype(np.int64)
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _representatives(q, lo, hi, continuous):
+    """Per endpoint of q (T, S, n): the in-limit configurations it stands for (the product over joints
+    of how many q_j + 2πk lie in [lo_j, hi_j]; 1 for a continuous joint), and per joint the smallest
+    in-limit q_j + 2πk where one exists, otherwise NaN (``representatives`` wraps those)."""
+    n_targets, n_paths, n = q.shape
+    weight = np.empty((n_targets, n_paths), np.int64)
+    first = np.empty_like(q)
+    for t in numba.prange(n_targets):
+        for s in range(n_paths):
+            w = 1
+            for j in range(n):
+                qj = q[t, s, j]
+                k_lo = np.ceil((lo[j] - qj) / TWO_PI)
+                if not continuous[j]:
+                    count = max(0.0, np.floor((hi[j] - qj) / TWO_PI) - k_lo + 1.0)
+                    w *= int(count) if count == count else 0
+                rep = qj + TWO_PI * k_lo
+                first[t, s, j] = rep if rep <= hi[j] else np.nan
+            weight[t, s] = w
+    return weight, first
 
 
-def first_representative(q: np.ndarray, limits: np.ndarray) -> np.ndarray:
-    """The smallest in-limit q + 2πk where one exists, otherwise q wrapped to (-π, π]."""
-    lo = limits[:, 0]
-    rep = q + TWO_PI * np.ceil((lo - q) / TWO_PI)
-    wrapped = np.angle(np.exp(1j * q))
-    return np.where(rep <= limits[:, 1], rep, wrapped)
+def representatives(q: np.ndarray, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """(configurations per real solution, its first in-limit representative) for q of shape (T, S, n)
+    (README, Conventions: every in-limit q + 2πk is its own configuration)."""
+    limits = robot.limits_rad
+    weight, first = _representatives(np.ascontiguousarray(q, dtype=np.float64), limits[:, 0].copy(),
+                                     limits[:, 1].copy(), np.asarray(robot.continuous, dtype=np.bool_))
+    outside = np.isnan(first)
+    first[outside] = np.angle(np.exp(1j * q[outside]))  # q wrapped to (-π, π], numpy's rounding as before
+    return weight, first
 
 
 def all_representatives(q: np.ndarray, robot: Robot) -> list[tuple[np.ndarray, bool]]:
@@ -82,12 +100,6 @@ def all_representatives(q: np.ndarray, robot: Robot) -> list[tuple[np.ndarray, b
     if any(not reps for reps in per_joint):
         return [(np.angle(np.exp(1j * np.asarray(q))), False)]
     return [(np.array(combo), True) for combo in itertools.product(*per_joint)]
-
-
-def configuration_weight(q: np.ndarray, robot: Robot) -> np.ndarray:
-    """In-limit configurations a real solution stands for: ∏_j (representatives of q_j); a continuous joint
-    stands for one."""
-    return np.where(robot.continuous, 1, representative_counts(q, robot.limits_rad)).prod(axis=-1)
 
 
 @dataclass
@@ -112,8 +124,8 @@ def ik_counts(result: SolveResult, robot: Robot, first: int = 0) -> IKCounts:
     real, imag = realness(x)
     real &= ok
     q_raw = joint_angles(x, robot)
-    weight = np.where(real, configuration_weight(q_raw, robot), 0)
-    q = first_representative(q_raw, robot.limits_rad)
+    weight, q = representatives(q_raw, robot)
+    weight = np.where(real, weight, 0)
     n_real = real.sum(axis=1)
     return IKCounts(
         m=weight.sum(axis=1),

@@ -19,11 +19,10 @@ import numpy as np
 from .multiplicity import (
     IKCounts,
     all_representatives,
-    configuration_weight,
-    first_representative,
     ik_counts,
     joint_angles,
     realness,
+    representatives,
 )
 from .errors import InputError
 from .robots import Robot, Segment
@@ -237,8 +236,9 @@ def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bo
     real &= result.codes == ReturnCode.SUCCESS
     q1_raw = joint_angles(result.x, robot1)
     q2_raw = joint_angles(result.x, robot2, first=robot1.n)
-    w1 = np.where(real, configuration_weight(q1_raw, robot1), 0)
-    w2 = np.where(real, configuration_weight(q2_raw, robot2), 0)
+    w1, q1 = representatives(q1_raw, robot1)
+    w2, q2 = representatives(q2_raw, robot2)
+    w1, w2 = np.where(real, w1, 0), np.where(real, w2, 0)
     # a grasp on the failed joint's axis holds nothing: no pair counts, whatever the limits say
     pair = ((w1 * w2) > 0) & (not holds_nothing)
     n_pairs = np.where(pair, w1 * w2, 0).sum(axis=1)
@@ -252,5 +252,4 @@ def coupled(robot1: Robot, robot2: Robot, result: SolveResult, holds_nothing: bo
             seen = ((diff <= SAME_CONFIGURATION_TOL) & counted[:, :j]).any(axis=1)
         counted[:, j] = pair[:, j] & ~seen
     m_f = (w1 * counted).sum(axis=1)
-    return CoupledCounts(m_f, n_pairs, result.paths, result.failed, result.singular, first_representative(q1_raw, robot1.limits_rad),
-                         first_representative(q2_raw, robot2.limits_rad), real, w1, w2, imag)
+    return CoupledCounts(m_f, n_pairs, result.paths, result.failed, result.singular, q1, q2, real, w1, w2, imag)

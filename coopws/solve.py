@@ -52,12 +52,12 @@ class SolveResult:
         return ReturnCode.counts(self.codes)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, parallel=True)
 def mark_duplicates(x, codes):
     """Set DUPLICATE on every successful endpoint equal to an earlier successful one of the same target:
     max_k |x_ik - x_jk| <= DUPLICATE_TOL (1 + max_k |x_jk|)."""
     n_targets, n_paths, n = x.shape
-    for t in range(n_targets):
+    for t in numba.prange(n_targets):
         for j in range(1, n_paths):
             if codes[t, j] != _SUCCESS:
                 continue

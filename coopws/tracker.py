@@ -127,15 +127,10 @@ def _norm(v, n):
     return m
 
 
-@numba.njit(types.void(NEWTON_TYPE, ENDPOINT_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1, _C1),
-           **_hot)
-def _refine(newton, endpoint, x, data, opts, info, H, vel, F):
-    """Newton at t = 1, then the residual and 1-norm condition number evaluated afresh there."""
+@numba.njit(types.void(ENDPOINT_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1), **_hot)
+def _judge_endpoint(endpoint, x, data, opts, info, H, F):
+    """The residual and 1-norm condition number of a refined endpoint, evaluated afresh there, and its code."""
     n = x.shape[0]
-    for _ in range(int(opts[_FINAL_ITERS])):
-        size = newton(x, 1.0, data, vel, F, True)
-        if size < 0.0 or size <= opts[_FINAL_TOL]:
-            break
     cond = endpoint(x, 1.0, data, H, F)
     residual = _norm(H, n)
     xnorm = _norm(x, n)
@@ -149,6 +144,17 @@ def _refine(newton, endpoint, x, data, opts, info, H, vel, F):
         info[0] = _RESIDUAL
     else:
         info[0] = _SUCCESS
+
+
+@numba.njit(types.void(NEWTON_TYPE, ENDPOINT_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1, _C1),
+           **_hot)
+def _refine(newton, endpoint, x, data, opts, info, H, vel, F):
+    """Newton at t = 1, then the endpoint judged (``_judge_endpoint``)."""
+    for _ in range(int(opts[_FINAL_ITERS])):
+        size = newton(x, 1.0, data, vel, F, True)
+        if size < 0.0 or size <= opts[_FINAL_TOL]:
+            break
+    _judge_endpoint(endpoint, x, data, opts, info, H, F)
 
 
 @numba.njit(**_inline)
@@ -350,8 +356,9 @@ _LANE_STATE_ROWS = 11
 # the lanes' points and RK4 stages k1..k3 in Y[(q * n + i) * LANES + l] (k4 is the block's velocity)
 _Y_X, _Y_K1, _Y_K2, _Y_K3 = range(4)
 _LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, NEWTON_TYPE, ENDPOINT_TYPE)
-# a worker's lane scratch (``_lane_buffers``): B, Y, the state, and the refinement's H, velocity, F
-_LANE_BUFFERS = (types.float64[::1], _C1, types.float64[:, ::1], _C1, _C1, _C1)
+# a worker's lane scratch (``_lane_buffers``): B, Y, the state, the refinement's block R and pending
+# paths, the scalar H, velocity and F
+_LANE_BUFFERS = (types.float64[::1], _C1, types.float64[:, ::1], types.float64[::1], types.int64[::1], _C1, _C1, _C1)
 
 
 @numba.njit(**_inline)
@@ -386,9 +393,11 @@ def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B
 
 
 @numba.njit(**_inline)
-def _lane_finish(lane, code, newton, endpoint, starts, data, opts, out_x, out_info, Y, state, H1, v1, F1):
-    """Write the lane's path out: its last point and (code, steps, t), refined at t = 1 unless ``code``
-    says how it failed."""
+def _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data, opts, out_x, out_info, Y, state,
+                 R, H1, F1):
+    """Write the lane's path out: its last point and (code, steps, t); unless ``code`` says how it
+    failed, it joins the ``count`` paths pending refinement, refined LANES at a time. Returns the
+    new count."""
     n_starts, n = starts.shape
     k = int(state[_LANE_PATH, lane])
     x, info = out_x[k], out_info[k]
@@ -398,8 +407,48 @@ def _lane_finish(lane, code, newton, endpoint, starts, data, opts, out_x, out_in
     info[2] = state[_LANE_T, lane]
     if code >= 0:
         info[0], info[3], info[4] = code, np.inf, np.inf
-    else:
-        _refine(newton, endpoint, x, data[k // n_starts], opts, info, H1, v1, F1)
+        return count
+    pending[count] = k
+    if count + 1 < LANES:
+        return count + 1
+    _lanes_refine(lane_newton, endpoint, pending, LANES, starts, data, opts, out_x, out_info, R, H1, F1)
+    return 0
+
+
+@numba.njit(**_inline)
+def _lanes_refine(lane_newton, endpoint, pending, count, starts, data, opts, out_x, out_info, R, H1, F1):
+    """``_refine`` for the paths ``pending[:count]`` in the lanes of the block R: Newton at t = 1 in
+    lockstep, a lane masked once its own iteration stops; then each endpoint judged."""
+    n_starts, n = starts.shape
+    ndata = data.shape[1]
+    row_x, row_t, row_data, _, _, row_out, row_mask, _ = lane_layout(n, ndata)
+    for p in range(LANES):
+        R[2 * row_mask * LANES + p] = 1.0 if p < count else 0.0
+        R[2 * row_t * LANES + p] = 1.0
+    for p in range(count):
+        k = pending[p]
+        x, path_data = out_x[k], data[k // n_starts]
+        for i in range(n):
+            lane_set(R, row_x + i, p, x[i])
+        for j in range(ndata):
+            lane_set(R, row_data + j, p, path_data[j])
+    for _ in range(int(opts[_FINAL_ITERS])):
+        going = False
+        for p in range(count):
+            going = going or R[2 * row_mask * LANES + p] != 0.0
+        if not going:
+            break
+        lane_newton(R)
+        for p in range(count):
+            size = R[2 * row_out * LANES + p]
+            if size < 0.0 or size <= opts[_FINAL_TOL]:
+                R[2 * row_mask * LANES + p] = 0.0
+    for p in range(count):
+        k = pending[p]
+        x = out_x[k]
+        for i in range(n):
+            x[i] = lane_get(R, row_x + i, p)
+        _judge_endpoint(endpoint, x, data[k // n_starts], opts, out_info[k], H1, F1)
 
 
 @numba.njit(**_inline)
@@ -517,12 +566,13 @@ def _lane_accept(lane, B, Y, state, opts, bounds, n, ndata):
                        types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64, *_LANE_BUFFERS),
             **_hot)
 def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info, lo, hi,
-                B, Y, state, H1, v1, F1):
+                B, Y, state, R, pending, H1, v1, F1):
     """Track paths lo..hi-1 of ``track_batch``'s numbering, LANES at a time (buffers: ``_lane_buffers``)."""
     n, ndata = starts.shape[1], data.shape[1]
     max_steps, min_step = opts[_MAX_STEPS], opts[_MIN_STEP]
     bounds = _step_bounds(opts)
     queue = lo
+    count = 0
     for lane in range(LANES):
         queue = _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1)
     while True:
@@ -533,7 +583,8 @@ def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts
                     _MIN_STEP_HIT if state[_LANE_H, lane] < min_step else -1)
                 if code < 0:
                     break
-                _lane_finish(lane, code, newton, endpoint, starts, data, opts, out_x, out_info, Y, state, H1, v1, F1)
+                count = _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data, opts, out_x,
+                                     out_info, Y, state, R, H1, F1)
                 queue = _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1)
             active = state[_LANE_PATH, lane] >= 0.0
             state[_LANE_ACTIVE, lane] = 1.0 if active else 0.0
@@ -543,6 +594,7 @@ def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts
                     state[_LANE_H, lane] = 1.0 - state[_LANE_T, lane]
                 state[_LANE_STEPS, lane] += 1.0
         if not live:
+            _lanes_refine(lane_newton, endpoint, pending, count, starts, data, opts, out_x, out_info, R, H1, F1)
             return
         _lane_predict(lane_velocity, B, Y, state, n, ndata)
         _lane_correct(lane_newton, lane_chord, B, state, opts, n, ndata)
@@ -555,17 +607,19 @@ def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts
                 continue
             code = _lane_accept(lane, B, Y, state, opts, bounds, n, ndata)
             if code >= 0 or state[_LANE_T, lane] >= 1.0:
-                _lane_finish(lane, code, newton, endpoint, starts, data, opts, out_x, out_info, Y, state, H1, v1, F1)
+                count = _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data, opts, out_x,
+                                     out_info, Y, state, R, H1, F1)
                 queue = _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1)
 
 
 @numba.njit(**_inline)
 def _lane_buffers(n, ndata):
-    """One worker's lane block B (``lane_layout``), Y (``_Y_X``..), the lane state and the scalar
-    scratch of the endpoint refinement (H, velocity, factorisation)."""
+    """One worker's lane block B (``lane_layout``), Y (``_Y_X``..), the lane state, the refinement's
+    lane block R and its pending paths, and the scalar scratch (H, velocity, factorisation)."""
     c = np.complex128
-    return (np.zeros(2 * lane_layout(n, ndata)[7] * LANES), np.zeros(4 * n * LANES, c),
-            np.zeros((_LANE_STATE_ROWS, LANES)), np.empty(n, c), np.empty(n, c), np.empty(factorisation_size(n), c))
+    block = 2 * lane_layout(n, ndata)[7] * LANES
+    return (np.zeros(block), np.zeros(4 * n * LANES, c), np.zeros((_LANE_STATE_ROWS, LANES)), np.zeros(block),
+            np.zeros(LANES, np.int64), np.empty(n, c), np.empty(n, c), np.empty(factorisation_size(n), c))
 
 
 @numba.njit(
@@ -580,9 +634,9 @@ def track_lanes_batch(lane_velocity, lane_newton, lane_chord, newton, endpoint, 
     total = n_starts * data.shape[0]
     n_chunks = min(total, n_chunks)
     for chunk in prange(n_chunks):
-        B, Y, state, H1, v1, F1 = _lane_buffers(n, data.shape[1])
+        B, Y, state, R, pending, H1, v1, F1 = _lane_buffers(n, data.shape[1])
         track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info,
-                    chunk * total // n_chunks, (chunk + 1) * total // n_chunks, B, Y, state, H1, v1, F1)
+                    chunk * total // n_chunks, (chunk + 1) * total // n_chunks, B, Y, state, R, pending, H1, v1, F1)
 
 
 def chunk_count() -> int:
