@@ -361,7 +361,12 @@ _LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, NEWTON_TYPE, ENDPOINT_TYPE)
 _LANE_BUFFERS = (types.float64[::1], _C1, types.float64[:, ::1], types.float64[::1], types.int64[::1], _C1, _C1, _C1)
 
 
-@numba.njit(**_inline)
+# the lanes' rare events (a path starts, ends, is refined) are compiled once each, not inlined at
+# every call site: the tracker's compile time
+_ARRAYS = (types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1], types.complex128[:, ::1], types.float64[:, ::1])  # starts, data, opts, out_x, out_info
+
+
+@numba.njit(types.int64(types.int64, types.int64, types.int64, NEWTON_TYPE, *_ARRAYS, types.float64[::1], _C1, types.float64[:, ::1], _C1, _C1), **_hot)
 def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1):
     """Give ``lane`` the next path of the queue [queue, hi) whose start is regular (the others end
     SINGULAR at once, as in ``track_path``); returns the queue's new head."""
@@ -392,30 +397,7 @@ def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B
     return queue
 
 
-@numba.njit(**_inline)
-def _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data, opts, out_x, out_info, Y, state,
-                 R, H1, F1):
-    """Write the lane's path out: its last point and (code, steps, t); unless ``code`` says how it
-    failed, it joins the ``count`` paths pending refinement, refined LANES at a time. Returns the
-    new count."""
-    n_starts, n = starts.shape
-    k = int(state[_LANE_PATH, lane])
-    x, info = out_x[k], out_info[k]
-    for i in range(n):
-        x[i] = Y[(_Y_X * n + i) * LANES + lane]
-    info[1] = state[_LANE_STEPS, lane]
-    info[2] = state[_LANE_T, lane]
-    if code >= 0:
-        info[0], info[3], info[4] = code, np.inf, np.inf
-        return count
-    pending[count] = k
-    if count + 1 < LANES:
-        return count + 1
-    _lanes_refine(lane_newton, endpoint, pending, LANES, starts, data, opts, out_x, out_info, R, H1, F1)
-    return 0
-
-
-@numba.njit(**_inline)
+@numba.njit(types.void(LANE_TYPE, ENDPOINT_TYPE, types.int64[::1], types.int64, *_ARRAYS, types.float64[::1], _C1, _C1), **_hot)
 def _lanes_refine(lane_newton, endpoint, pending, count, starts, data, opts, out_x, out_info, R, H1, F1):
     """``_refine`` for the paths ``pending[:count]`` in the lanes of the block R: Newton at t = 1 in
     lockstep, a lane masked once its own iteration stops; then each endpoint judged."""
@@ -449,6 +431,30 @@ def _lanes_refine(lane_newton, endpoint, pending, count, starts, data, opts, out
         for i in range(n):
             x[i] = lane_get(R, row_x + i, p)
         _judge_endpoint(endpoint, x, data[k // n_starts], opts, out_info[k], H1, F1)
+
+
+@numba.njit(types.int64(types.int64, types.int64, types.int64[::1], types.int64, LANE_TYPE, ENDPOINT_TYPE, *_ARRAYS, _C1, types.float64[:, ::1], types.float64[::1], _C1, _C1),
+            **_hot)
+def _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data, opts, out_x, out_info, Y, state,
+                 R, H1, F1):
+    """Write the lane's path out: its last point and (code, steps, t); unless ``code`` says how it
+    failed, it joins the ``count`` paths pending refinement, refined LANES at a time. Returns the
+    new count."""
+    n_starts, n = starts.shape
+    k = int(state[_LANE_PATH, lane])
+    x, info = out_x[k], out_info[k]
+    for i in range(n):
+        x[i] = Y[(_Y_X * n + i) * LANES + lane]
+    info[1] = state[_LANE_STEPS, lane]
+    info[2] = state[_LANE_T, lane]
+    if code >= 0:
+        info[0], info[3], info[4] = code, np.inf, np.inf
+        return count
+    pending[count] = k
+    if count + 1 < LANES:
+        return count + 1
+    _lanes_refine(lane_newton, endpoint, pending, LANES, starts, data, opts, out_x, out_info, R, H1, F1)
+    return 0
 
 
 @numba.njit(**_inline)
@@ -562,9 +568,10 @@ def _lane_accept(lane, B, Y, state, opts, bounds, n, ndata):
     return -1
 
 
-@numba.njit(types.void(*_LANE_HOMOTOPY, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
-                       types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64, *_LANE_BUFFERS),
-            **_hot)
+_TRACK_LANES_SIG = types.void(*_LANE_HOMOTOPY, *_ARRAYS, types.int64, types.int64, *_LANE_BUFFERS)
+
+
+@numba.njit(_TRACK_LANES_SIG, **_hot)
 def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info, lo, hi,
                 B, Y, state, R, pending, H1, v1, F1):
     """Track paths lo..hi-1 of ``track_batch``'s numbering, LANES at a time (buffers: ``_lane_buffers``)."""
@@ -622,14 +629,12 @@ def _lane_buffers(n, ndata):
             np.zeros(LANES, np.int64), np.empty(n, c), np.empty(n, c), np.empty(factorisation_size(n), c))
 
 
-@numba.njit(
-    types.void(*_LANE_HOMOTOPY, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
-               types.complex128[:, ::1], types.float64[:, ::1], types.int64),
-    parallel=True, **_jit,
-)
-def track_lanes_batch(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info,
-                      n_chunks):
-    """``track_batch`` over lanes (``track_lanes``): the same paths, numbering and results."""
+@numba.njit(types.void(types.FunctionType(_TRACK_LANES_SIG), *_LANE_HOMOTOPY, *_ARRAYS, types.int64), parallel=True,
+            **_jit)
+def _track_lanes_batch(track_lanes, lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x,
+                       out_info, n_chunks):
+    """``track_batch`` over lanes: the same paths, numbering and results. ``track_lanes`` comes as a
+    function pointer, so that it is compiled once and not again inside this parallel loop."""
     n_starts, n = starts.shape
     total = n_starts * data.shape[0]
     n_chunks = min(total, n_chunks)
@@ -637,6 +642,13 @@ def track_lanes_batch(lane_velocity, lane_newton, lane_chord, newton, endpoint, 
         B, Y, state, R, pending, H1, v1, F1 = _lane_buffers(n, data.shape[1])
         track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info,
                     chunk * total // n_chunks, (chunk + 1) * total // n_chunks, B, Y, state, R, pending, H1, v1, F1)
+
+
+def track_lanes_batch(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info,
+                      n_chunks):
+    """``track_batch`` over lanes (``track_lanes``), paths numbered and results given as there."""
+    _track_lanes_batch(track_lanes, lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x,
+                       out_info, n_chunks)
 
 
 def chunk_count() -> int:

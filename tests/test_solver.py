@@ -160,8 +160,8 @@ def test_second_run_compiles_nothing(tmp_path):
         robot = api.load_robot("planar2")
         api.solve_points(robot, [[1.0, 1.0]])
         k = kernels_for(ik_system(robot))
-        fns = [tracker.track_batch, tracker.track_lanes_batch, tracker.refine_batch, *k.param[:3], *k.param.lanes,
-               *k.total_degree[:3]]
+        fns = [tracker.track_batch, tracker._track_lanes_batch, tracker.track_lanes, tracker.refine_batch,
+               *k.param[:3], *k.param.lanes, *k.total_degree[:3]]
         print(json.dumps([sum(f.stats.cache_misses.values()) for f in fns]))
     """)
     env = {**os.environ, "COOPWS_CACHE": str(tmp_path / "cache")}
@@ -170,4 +170,4 @@ def test_second_run_compiles_nothing(tmp_path):
     second = json.loads(runs[1].stdout.strip().splitlines()[-1])
     assert second == [0] * len(second)
     first = json.loads(runs[0].stdout.strip().splitlines()[-1])
-    assert sum(first[3:]) > 0  # the kernels were compiled on the first run
+    assert sum(first[4:]) > 0  # the kernels were compiled on the first run
