@@ -448,21 +448,36 @@ def _steps_source(parts: _Parts, prefix: str, u: _Unrolled, mem: _Memory) -> lis
             ("CHORD_SIG", mem.function(f"{prefix}_chord", "xv, t, data, F", chord))]
 
 
-def _unrolled_endpoint(parts: _Parts, prefix: str, pairs: int, u: _Unrolled) -> tuple[str, list]:
-    """endpoint: H, and cond_1(Hx) from n unit solves with a fresh unrolled factorisation."""
+def _unrolled_endpoint(parts: _Parts, prefix: str, pairs: int, u: _Unrolled, mem: _Memory) -> tuple[str, list]:
+    """endpoint: H, and cond_1(Hx) from n unit solves with a fresh unrolled factorisation. In lanes H
+    goes to the velocity rows and the condition number to the result row, and the unit solves are
+    written out one after another (a loop inside the lane loop would not vectorise); both do the
+    same operations on the same values."""
     n = len(parts.H)
-    endpoint = parts.prelude(_SCALAR) + u.full + _store_values(_SCALAR, "H", [f"H_{i}" for i in range(n)], u.zeros)
+    endpoint = parts.prelude(mem) + u.full + _store_values(mem, "vel" if mem.lanes else "H",
+                                                           [f"H_{i}" for i in range(n)], u.zeros)
     endpoint += _anorm(n, u.zeros)
     la = _LinearAlgebra(n, pairs, u.zeros)
     la.factor()
-    factor = la.lines
+    endpoint += la.lines + ["    inv_norm = 0.0"]
     la.lines = []
+    if mem.lanes:
+        for j in range(n):
+            endpoint += [f"    e_{i} = {'1.0 + 0j' if i == j else '0j'}" for i in range(n)]
+            column = la.solve([f"e_{i}" for i in range(n)], "e")
+            endpoint += la.lines + [_column_norm(la, column)]
+            la.lines = []
+        lines = endpoint + mem.result("select(ok, anorm * inv_norm, np.inf)")
+        return "LANE_SIG", mem.function(f"{prefix}_lanes_endpoint", "", lines)
     column = la.solve([f"e_{i}" for i in range(n)], "e")
     unit = [f"    e_{i} = select(j == {i}, 1.0 + 0j, 0j)" for i in range(n)]
-    norm = f"    inv_norm = max(inv_norm, {' + '.join(_modulus(v) for v in column if not la._zero(v))})"
-    endpoint += factor + ["    inv_norm = 0.0", f"    for j in range({n}):"] + _indent(unit + la.lines + [norm])
+    endpoint += [f"    for j in range({n}):"] + _indent(unit + la.lines + [_column_norm(la, column)])
     endpoint += ["    return anorm * inv_norm if ok else np.inf"]
     return "ENDPOINT_SIG", [f"def {prefix}_endpoint(xv, t, data, H, F):"] + endpoint
+
+
+def _column_norm(la, column):
+    return f"    inv_norm = max(inv_norm, {' + '.join(_modulus(v) for v in column if not la._zero(v))})"
 
 
 def _update_lines(mem, unknowns, dx):
@@ -519,8 +534,9 @@ def _homotopy_source(parts: _Parts, prefix: str, pairs: int) -> list[str]:
     full, zeros = _evaluation(parts)
     if pairs and len(parts.H) - pairs <= UNROLL_MAX:
         u = _unrolled(parts, pairs, full, zeros)
-        functions = _steps_source(parts, prefix, u, _SCALAR) + [_unrolled_endpoint(parts, prefix, pairs, u)]
-        functions += _steps_source(parts, prefix, u, _Memory(len(parts.H), parts.ndata, lanes=True))
+        lanes = _Memory(len(parts.H), parts.ndata, lanes=True)
+        functions = _steps_source(parts, prefix, u, _SCALAR) + [_unrolled_endpoint(parts, prefix, pairs, u, _SCALAR)]
+        functions += _steps_source(parts, prefix, u, lanes) + [_unrolled_endpoint(parts, prefix, pairs, u, lanes)]
     else:
         functions = _dense_source(parts, prefix, full, zeros)
     out = []
@@ -544,10 +560,11 @@ def kernel_source(system: PolynomialSystem) -> str:
 
 
 class LaneSteps(NamedTuple):
-    """newton without and with the update, and chord, each over the LANES lanes of a lane block."""
+    """newton without and with the update, chord and endpoint, each over the LANES lanes of a lane block."""
     velocity: object
     newton: object
     chord: object
+    endpoint: object
 
 
 class Homotopy(NamedTuple):

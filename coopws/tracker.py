@@ -117,23 +117,24 @@ _C1 = types.complex128[::1]
 
 
 @numba.njit(**_inline)
+def _max_part(m, z):
+    """max(m, |Re z|, |Im z|), NaN kept once it appears (``_norm``'s step)."""
+    a = max(abs(z.real), abs(z.imag))
+    return a if a > m or a != a else m
+
+
+@numba.njit(**_inline)
 def _norm(v, n):
     """max_i max(|Re v_i|, |Im v_i|): a norm, cheaper than the modulus."""
     m = 0.0
     for i in range(n):
-        a = max(abs(v[i].real), abs(v[i].imag))
-        if a > m or a != a:
-            m = a
+        m = _max_part(m, v[i])
     return m
 
 
-@numba.njit(types.void(ENDPOINT_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1), **_hot)
-def _judge_endpoint(endpoint, x, data, opts, info, H, F):
-    """The residual and 1-norm condition number of a refined endpoint, evaluated afresh there, and its code."""
-    n = x.shape[0]
-    cond = endpoint(x, 1.0, data, H, F)
-    residual = _norm(H, n)
-    xnorm = _norm(x, n)
+@numba.njit(**_inline)
+def _endpoint_code(residual, xnorm, cond, opts, info):
+    """info's code, residual and condition number for a refined endpoint."""
     info[3] = residual
     info[4] = cond
     if residual != residual or xnorm != xnorm or xnorm > opts[_MAX_NORM]:
@@ -144,6 +145,14 @@ def _judge_endpoint(endpoint, x, data, opts, info, H, F):
         info[0] = _RESIDUAL
     else:
         info[0] = _SUCCESS
+
+
+@numba.njit(types.void(ENDPOINT_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1), **_hot)
+def _judge_endpoint(endpoint, x, data, opts, info, H, F):
+    """The residual and 1-norm condition number of a refined endpoint, evaluated afresh there, and its code."""
+    n = x.shape[0]
+    cond = endpoint(x, 1.0, data, H, F)
+    _endpoint_code(_norm(H, n), _norm(x, n), cond, opts, info)
 
 
 @numba.njit(types.void(NEWTON_TYPE, ENDPOINT_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1, _C1),
@@ -355,10 +364,11 @@ def refine_batch(newton, endpoint, x, data, data_row, opts, out_info, n_chunks):
 _LANE_STATE_ROWS = 11
 # the lanes' points and RK4 stages k1..k3 in Y[(q * n + i) * LANES + l] (k4 is the block's velocity)
 _Y_X, _Y_K1, _Y_K2, _Y_K3 = range(4)
-_LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, NEWTON_TYPE, ENDPOINT_TYPE)
+# the lane steps (``codegen.LaneSteps``), then the scalar newton for each path's first velocity
+_LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, LANE_TYPE, NEWTON_TYPE)
 # a worker's lane scratch (``_lane_buffers``): B, Y, the state, the refinement's block R and pending
-# paths, the scalar H, velocity and F
-_LANE_BUFFERS = (types.float64[::1], _C1, types.float64[:, ::1], types.float64[::1], types.int64[::1], _C1, _C1, _C1)
+# paths, the scalar velocity and F of a path's first step
+_LANE_BUFFERS = (types.float64[::1], _C1, types.float64[:, ::1], types.float64[::1], types.int64[::1], _C1, _C1)
 
 
 # the lanes' rare events (a path starts, ends, is refined) are compiled once each, not inlined at
@@ -397,13 +407,13 @@ def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B
     return queue
 
 
-@numba.njit(types.void(LANE_TYPE, ENDPOINT_TYPE, types.int64[::1], types.int64, *_ARRAYS, types.float64[::1], _C1, _C1), **_hot)
-def _lanes_refine(lane_newton, endpoint, pending, count, starts, data, opts, out_x, out_info, R, H1, F1):
+@numba.njit(types.void(LANE_TYPE, LANE_TYPE, types.int64[::1], types.int64, *_ARRAYS, types.float64[::1]), **_hot)
+def _lanes_refine(lane_newton, lane_endpoint, pending, count, starts, data, opts, out_x, out_info, R):
     """``_refine`` for the paths ``pending[:count]`` in the lanes of the block R: Newton at t = 1 in
-    lockstep, a lane masked once its own iteration stops; then each endpoint judged."""
+    lockstep, a lane masked once its own iteration stops; then every endpoint judged at once."""
     n_starts, n = starts.shape
     ndata = data.shape[1]
-    row_x, row_t, row_data, _, _, row_out, row_mask, _ = lane_layout(n, ndata)
+    row_x, row_t, row_data, row_h, _, row_out, row_mask, _ = lane_layout(n, ndata)
     for p in range(LANES):
         R[2 * row_mask * LANES + p] = 1.0 if p < count else 0.0
         R[2 * row_t * LANES + p] = 1.0
@@ -425,18 +435,22 @@ def _lanes_refine(lane_newton, endpoint, pending, count, starts, data, opts, out
             size = R[2 * row_out * LANES + p]
             if size < 0.0 or size <= opts[_FINAL_TOL]:
                 R[2 * row_mask * LANES + p] = 0.0
+    lane_endpoint(R)  # H in the velocity rows, the condition number in the result row
     for p in range(count):
         k = pending[p]
         x = out_x[k]
+        residual, xnorm = 0.0, 0.0
         for i in range(n):
             x[i] = lane_get(R, row_x + i, p)
-        _judge_endpoint(endpoint, x, data[k // n_starts], opts, out_info[k], H1, F1)
+            residual = _max_part(residual, lane_get(R, row_h + i, p))
+            xnorm = _max_part(xnorm, x[i])
+        _endpoint_code(residual, xnorm, R[2 * row_out * LANES + p], opts, out_info[k])
 
 
-@numba.njit(types.int64(types.int64, types.int64, types.int64[::1], types.int64, LANE_TYPE, ENDPOINT_TYPE, *_ARRAYS, _C1, types.float64[:, ::1], types.float64[::1], _C1, _C1),
-            **_hot)
-def _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data, opts, out_x, out_info, Y, state,
-                 R, H1, F1):
+@numba.njit(types.int64(types.int64, types.int64, types.int64[::1], types.int64, LANE_TYPE, LANE_TYPE, *_ARRAYS, _C1,
+                        types.float64[:, ::1], types.float64[::1]), **_hot)
+def _lane_finish(lane, code, pending, count, lane_newton, lane_endpoint, starts, data, opts, out_x, out_info, Y, state,
+                 R):
     """Write the lane's path out: its last point and (code, steps, t); unless ``code`` says how it
     failed, it joins the ``count`` paths pending refinement, refined LANES at a time. Returns the
     new count."""
@@ -453,7 +467,7 @@ def _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data
     pending[count] = k
     if count + 1 < LANES:
         return count + 1
-    _lanes_refine(lane_newton, endpoint, pending, LANES, starts, data, opts, out_x, out_info, R, H1, F1)
+    _lanes_refine(lane_newton, lane_endpoint, pending, LANES, starts, data, opts, out_x, out_info, R)
     return 0
 
 
@@ -572,8 +586,8 @@ _TRACK_LANES_SIG = types.void(*_LANE_HOMOTOPY, *_ARRAYS, types.int64, types.int6
 
 
 @numba.njit(_TRACK_LANES_SIG, **_hot)
-def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info, lo, hi,
-                B, Y, state, R, pending, H1, v1, F1):
+def track_lanes(lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts, out_x, out_info, lo,
+                hi, B, Y, state, R, pending, v1, F1):
     """Track paths lo..hi-1 of ``track_batch``'s numbering, LANES at a time (buffers: ``_lane_buffers``)."""
     n, ndata = starts.shape[1], data.shape[1]
     max_steps, min_step = opts[_MAX_STEPS], opts[_MIN_STEP]
@@ -590,8 +604,8 @@ def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts
                     _MIN_STEP_HIT if state[_LANE_H, lane] < min_step else -1)
                 if code < 0:
                     break
-                count = _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data, opts, out_x,
-                                     out_info, Y, state, R, H1, F1)
+                count = _lane_finish(lane, code, pending, count, lane_newton, lane_endpoint, starts, data, opts,
+                                     out_x, out_info, Y, state, R)
                 queue = _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1)
             active = state[_LANE_PATH, lane] >= 0.0
             state[_LANE_ACTIVE, lane] = 1.0 if active else 0.0
@@ -601,7 +615,7 @@ def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts
                     state[_LANE_H, lane] = 1.0 - state[_LANE_T, lane]
                 state[_LANE_STEPS, lane] += 1.0
         if not live:
-            _lanes_refine(lane_newton, endpoint, pending, count, starts, data, opts, out_x, out_info, R, H1, F1)
+            _lanes_refine(lane_newton, lane_endpoint, pending, count, starts, data, opts, out_x, out_info, R)
             return
         _lane_predict(lane_velocity, B, Y, state, n, ndata)
         _lane_correct(lane_newton, lane_chord, B, state, opts, n, ndata)
@@ -614,41 +628,51 @@ def track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts
                 continue
             code = _lane_accept(lane, B, Y, state, opts, bounds, n, ndata)
             if code >= 0 or state[_LANE_T, lane] >= 1.0:
-                count = _lane_finish(lane, code, pending, count, lane_newton, endpoint, starts, data, opts, out_x,
-                                     out_info, Y, state, R, H1, F1)
+                count = _lane_finish(lane, code, pending, count, lane_newton, lane_endpoint, starts, data, opts,
+                                     out_x, out_info, Y, state, R)
                 queue = _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1)
 
 
 @numba.njit(**_inline)
 def _lane_buffers(n, ndata):
     """One worker's lane block B (``lane_layout``), Y (``_Y_X``..), the lane state, the refinement's
-    lane block R and its pending paths, and the scalar scratch (H, velocity, factorisation)."""
+    lane block R and its pending paths, and the scalar scratch of a path's first velocity."""
     c = np.complex128
     block = 2 * lane_layout(n, ndata)[7] * LANES
-    return (np.zeros(block), np.zeros(4 * n * LANES, c), np.zeros((_LANE_STATE_ROWS, LANES)), np.zeros(block),
-            np.zeros(LANES, np.int64), np.empty(n, c), np.empty(n, c), np.empty(factorisation_size(n), c))
+    return (_aligned_zeros(block), np.zeros(4 * n * LANES, c), np.zeros((_LANE_STATE_ROWS, LANES)),
+            _aligned_zeros(block), np.zeros(LANES, np.int64), np.empty(n, c), np.empty(factorisation_size(n), c))
+
+
+@numba.njit(**_inline)
+def _aligned_zeros(size):
+    """Zeros whose first element starts a 64-byte cache line, so that every lane-block row (LANES
+    doubles) is one line: an allocation's own alignment varies, and rows split across lines made
+    the lane steps up to a third slower from one run to the next."""
+    buffer = np.zeros(size + 8)
+    skip = ((64 - buffer.ctypes.data % 64) % 64) // 8
+    return buffer[skip:skip + size]
 
 
 @numba.njit(types.void(types.FunctionType(_TRACK_LANES_SIG), *_LANE_HOMOTOPY, *_ARRAYS, types.int64), parallel=True,
             **_jit)
-def _track_lanes_batch(track_lanes, lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x,
-                       out_info, n_chunks):
+def _track_lanes_batch(track_lanes, lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts,
+                       out_x, out_info, n_chunks):
     """``track_batch`` over lanes: the same paths, numbering and results. ``track_lanes`` comes as a
     function pointer, so that it is compiled once and not again inside this parallel loop."""
     n_starts, n = starts.shape
     total = n_starts * data.shape[0]
     n_chunks = min(total, n_chunks)
     for chunk in prange(n_chunks):
-        B, Y, state, R, pending, H1, v1, F1 = _lane_buffers(n, data.shape[1])
-        track_lanes(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info,
-                    chunk * total // n_chunks, (chunk + 1) * total // n_chunks, B, Y, state, R, pending, H1, v1, F1)
+        B, Y, state, R, pending, v1, F1 = _lane_buffers(n, data.shape[1])
+        track_lanes(lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts, out_x, out_info,
+                    chunk * total // n_chunks, (chunk + 1) * total // n_chunks, B, Y, state, R, pending, v1, F1)
 
 
-def track_lanes_batch(lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x, out_info,
+def track_lanes_batch(lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts, out_x, out_info,
                       n_chunks):
     """``track_batch`` over lanes (``track_lanes``), paths numbered and results given as there."""
-    _track_lanes_batch(track_lanes, lane_velocity, lane_newton, lane_chord, newton, endpoint, starts, data, opts, out_x,
-                       out_info, n_chunks)
+    _track_lanes_batch(track_lanes, lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts,
+                       out_x, out_info, n_chunks)
 
 
 def chunk_count() -> int:
@@ -665,8 +689,8 @@ def track(homotopy: Homotopy, starts: np.ndarray, data: np.ndarray, options: Tra
     out_x = np.empty((n_targets * n_starts, n), np.complex128)
     out_info = np.empty((n_targets * n_starts, len(INFO_FIELDS)), np.float64)
     if out_x.shape[0] and homotopy.lanes is not None and options.homogeneous_index < 0:
-        track_lanes_batch(*homotopy.lanes, homotopy.newton, homotopy.endpoint, starts, data, options.as_array(), out_x,
-                          out_info, chunk_count())
+        track_lanes_batch(*homotopy.lanes, homotopy.newton, starts, data, options.as_array(), out_x, out_info,
+                          chunk_count())
     elif out_x.shape[0]:
         track_batch(homotopy.newton, homotopy.chord, homotopy.endpoint, starts, data, options.as_array(), out_x,
                     out_info, chunk_count())

@@ -83,6 +83,15 @@ def test_lane_steps_equal_the_scalar_steps_per_lane(name):
             continue
         assert size == newton_out[lane] and np.array_equal(xv, newton_x[:, lane])
         assert hom.chord(xv, t[lane], row, F) == chord_out[lane] and np.array_equal(xv, chord_x[:, lane])
+    # the endpoint: H (in the velocity rows) and the condition number, at a point where lane 3 is singular
+    x[:, 3] = 0.0  # the Pythagorean rows vanish: Hx has a zero row
+    B, rows = _block(system, x, np.ones(LANES), data, mask)
+    hom.lanes.endpoint(B)
+    for lane in range(LANES):
+        H, F = np.empty(n, complex), np.empty(factorisation_size(n), complex)
+        cond = hom.endpoint(x[:, lane].copy(), 1.0, data[:, lane].copy(), H, F)
+        assert cond == _rows(B, rows[5], 1)[0, lane].real and np.array_equal(H, _rows(B, rows[3], n)[:, lane])
+    assert _rows(B, rows[5], 1)[0, 3].real == np.inf
 
 
 def _scalar(homotopy):
@@ -117,7 +126,7 @@ def test_lane_tracker_ends_every_path_as_the_scalar_tracker(name, options, endin
     try:
         numba.set_num_threads(1)
         x_one, info_one = np.empty_like(x_lanes.reshape(-1, system.n)), np.empty_like(info_lanes.reshape(-1, 5))
-        tracker.track_lanes_batch(*hom.lanes, hom.newton, hom.endpoint, starts, np.ascontiguousarray(data),
+        tracker.track_lanes_batch(*hom.lanes, hom.newton, starts, np.ascontiguousarray(data),
                                   options.as_array(), x_one, info_one, 1)
     finally:
         numba.set_num_threads(before)
