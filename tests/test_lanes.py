@@ -147,3 +147,18 @@ def test_singular_starts_end_at_once_in_lanes_as_in_scalar():
     assert (info_lanes[:, -1, 0] == ReturnCode.SINGULAR).all() and (info_lanes[:, -1, 1] == 0).all()
     np.testing.assert_array_equal(info_lanes, info_scalar)
     np.testing.assert_array_equal(x_lanes, x_scalar)
+
+
+def test_lane_tracker_on_the_coupled_system_as_the_scalar_tracker():
+    """The paper's coupled PUMA system (12 unknowns, 6 pairs) at random post-failure points."""
+    system = coupled_system(PUMA, "3", PUMA, 0.0)
+    solver = Solver(system, seed=0)
+    rng = np.random.default_rng(5)
+    targets = np.column_stack([rng.uniform(-0.6, 0.6, (200, 3)), rng.uniform(0, 0.9, 200), rng.uniform(0, 1, 200)])
+    data = np.concatenate([np.broadcast_to(solver.start.p_star, (200, solver.start.p_star.size)), targets], axis=1)
+    hom = solver.kernels.param
+    x_scalar, info_scalar = tracker.track(_scalar(hom), solver.start.solutions, data, solver.options)
+    x_lanes, info_lanes = tracker.track(hom, solver.start.solutions, data, solver.options)
+    np.testing.assert_array_equal(info_lanes, info_scalar)
+    np.testing.assert_array_equal(x_lanes, x_scalar)
+    assert (info_lanes[..., 0] == ReturnCode.SUCCESS).sum() > 1000
