@@ -191,7 +191,6 @@ def main() -> None:
     figures["m1_samples_per_s"] = targets.shape[0] / seconds
     ik1 = sol.counts
     solver2 = api.solver_for(ik_system(puma))
-    seg = puma.segment("3")
     seconds, _ = timed(lambda: decomposed(puma, ik1, Grasp(0.9, 0.5, "3"), solver2, puma))
     figures["mf_samples_per_s_one_cell_reusing_m1"] = targets.shape[0] / seconds
     seconds, _ = timed(lambda: oracles.puma3(targets))

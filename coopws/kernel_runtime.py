@@ -4,7 +4,6 @@ complex values. Compiled once (numba's disk cache); coopws.codegen writes the co
 from __future__ import annotations
 
 import numba
-import numpy as np
 from numba import types
 from numba.extending import intrinsic
 

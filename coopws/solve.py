@@ -17,7 +17,8 @@ import numpy as np
 from .codegen import cache_dir, kernel_path, kernels_for
 from .start import StartSolution, random_point, start_path, start_solution
 from .systems import PolynomialSystem
-from .tracker import ReturnCode, TrackerOptions, track
+from .tracker import ReturnCode, TrackerOptions
+from .tracking import track
 
 DUPLICATE_TOL = 1e-7
 _SUCCESS, _DUPLICATE = int(ReturnCode.SUCCESS), int(ReturnCode.DUPLICATE)

@@ -19,10 +19,11 @@ from .codegen import cache_dir, kernels_for
 from .files import atomic_write
 from .sourcedigest import source_digest
 from .systems import PolynomialSystem
-from .tracker import ReturnCode, TrackerOptions, chunk_count, refine_batch, track
+from .tracker import ReturnCode, TrackerOptions, refine_batch
+from .tracking import chunk_count, track
 
 # the code a start solve runs (besides the system itself, in its digest): a change there is a new solve
-START_MODULES = ("start", "tracker", "codegen", "kernel_runtime")
+START_MODULES = ("start", "tracker", "lanes", "tracking", "codegen", "unrolled_lu", "kernel_runtime")
 # Most total-degree paths end at singular points at infinity: stop them early (AT_INFINITY,
 # MIN_STEP at 1e-9); a lost finite solution would be found again by the monodromy loops.
 TOTAL_DEGREE_OPTIONS = TrackerOptions(initial_step=0.02, max_step=0.2, min_step=1e-9, max_steps=300, predictor_tol=1e-3,

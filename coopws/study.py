@@ -31,8 +31,8 @@ _CELL_KEYS = {"delta", "a", "segment", "yaw2_deg", "robot2"}
 PLANES = ("x=0", "y=0", "z=0")
 NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]*"  # a study's name starts its dataset's directory name
 # the modules a dataset's content depends on (robot model to tables); the viewer, site and CLI are not
-DATA_MODULES = ("robots", "robot_files", "systems", "codegen", "kernel_runtime", "tracker", "start", "solve", "multiplicity",
-                "postfailure", "measures", "study", "chunks", "dataset")
+DATA_MODULES = ("robots", "robot_files", "systems", "codegen", "unrolled_lu", "kernel_runtime", "tracker", "lanes",
+                "tracking", "start", "solve", "multiplicity", "postfailure", "measures", "study", "chunks", "dataset")
 
 
 def code_digest(package: Path = PACKAGE) -> str:

@@ -8,7 +8,7 @@ import numba
 import numpy as np
 import pytest
 
-from coopws import tracker
+from coopws import lanes, tracking
 from coopws.codegen import kernels_for
 from coopws.kernel_runtime import LANES, factorisation_size, lane_layout
 from coopws.robot_files import load_robot, parse_robot
@@ -115,8 +115,8 @@ def test_lane_tracker_ends_every_path_as_the_scalar_tracker(name, options, endin
     data = np.concatenate([p_star, targets], axis=1)
     starts = solver.start.solutions
     hom = solver.kernels.param
-    x_scalar, info_scalar = tracker.track(_scalar(hom), starts, data, options)
-    x_lanes, info_lanes = tracker.track(hom, starts, data, options)
+    x_scalar, info_scalar = tracking.track(_scalar(hom), starts, data, options)
+    x_lanes, info_lanes = tracking.track(hom, starts, data, options)
     np.testing.assert_array_equal(info_lanes, info_scalar)
     np.testing.assert_array_equal(x_lanes, x_scalar)
     codes = ReturnCode.counts(info_lanes[..., 0].ravel())
@@ -126,7 +126,7 @@ def test_lane_tracker_ends_every_path_as_the_scalar_tracker(name, options, endin
     try:
         numba.set_num_threads(1)
         x_one, info_one = np.empty_like(x_lanes.reshape(-1, system.n)), np.empty_like(info_lanes.reshape(-1, 5))
-        tracker.track_lanes_batch(*hom.lanes, hom.newton, starts, np.ascontiguousarray(data),
+        lanes.track_lanes_batch(*hom.lanes, hom.newton, starts, np.ascontiguousarray(data),
                                   options.as_array(), x_one, info_one, 1)
     finally:
         numba.set_num_threads(before)
@@ -142,8 +142,8 @@ def test_singular_starts_end_at_once_in_lanes_as_in_scalar():
     targets = np.random.default_rng(1).uniform(-0.9, 0.9, (40, 3))
     data = np.concatenate([np.broadcast_to(solver.start.p_star, (40, solver.start.p_star.size)), targets], axis=1)
     hom = solver.kernels.param
-    x_scalar, info_scalar = tracker.track(_scalar(hom), starts, data, solver.options)
-    x_lanes, info_lanes = tracker.track(hom, starts, data, solver.options)
+    x_scalar, info_scalar = tracking.track(_scalar(hom), starts, data, solver.options)
+    x_lanes, info_lanes = tracking.track(hom, starts, data, solver.options)
     assert (info_lanes[:, -1, 0] == ReturnCode.SINGULAR).all() and (info_lanes[:, -1, 1] == 0).all()
     np.testing.assert_array_equal(info_lanes, info_scalar)
     np.testing.assert_array_equal(x_lanes, x_scalar)
@@ -157,8 +157,8 @@ def test_lane_tracker_on_the_coupled_system_as_the_scalar_tracker():
     targets = np.column_stack([rng.uniform(-0.6, 0.6, (200, 3)), rng.uniform(0, 0.9, 200), rng.uniform(0, 1, 200)])
     data = np.concatenate([np.broadcast_to(solver.start.p_star, (200, solver.start.p_star.size)), targets], axis=1)
     hom = solver.kernels.param
-    x_scalar, info_scalar = tracker.track(_scalar(hom), solver.start.solutions, data, solver.options)
-    x_lanes, info_lanes = tracker.track(hom, solver.start.solutions, data, solver.options)
+    x_scalar, info_scalar = tracking.track(_scalar(hom), solver.start.solutions, data, solver.options)
+    x_lanes, info_lanes = tracking.track(hom, solver.start.solutions, data, solver.options)
     np.testing.assert_array_equal(info_lanes, info_scalar)
     np.testing.assert_array_equal(x_lanes, x_scalar)
     assert (info_lanes[..., 0] == ReturnCode.SUCCESS).sum() > 1000

@@ -154,13 +154,13 @@ def test_presets_agree():
 def test_second_run_compiles_nothing(tmp_path):
     script = textwrap.dedent("""
         import json, numpy as np
-        from coopws import api, tracker
+        from coopws import api, lanes, tracker
         from coopws.codegen import kernels_for
         from coopws.systems import ik_system
         robot = api.load_robot("planar2")
         api.solve_points(robot, [[1.0, 1.0]])
         k = kernels_for(ik_system(robot))
-        fns = [tracker.track_batch, tracker._track_lanes_batch, tracker.track_lanes, tracker.refine_batch,
+        fns = [tracker.track_batch, lanes._track_lanes_batch, lanes.track_lanes, tracker.refine_batch,
                *k.param[:3], *k.param.lanes, *k.total_degree[:3]]
         print(json.dumps([sum(f.stats.cache_misses.values()) for f in fns]))
     """)
