@@ -22,11 +22,13 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)  ## create .venv and install coopws with its test tools
 
+# a process per core, a test file per process: a new system's kernels compile on one core, so the
+# suite's cold start is mostly compilation that the cores can share
 test: $(STAMP) chromium  ## the whole suite (what CI runs)
-	$(BIN)/python -m pytest -q -ra
+	$(BIN)/python -m pytest -q -ra -n auto --dist loadfile
 
 test-fast: $(STAMP)  ## the quick loop: everything not marked slow or browser
-	$(BIN)/python -m pytest -q -ra -m "not slow and not browser"
+	$(BIN)/python -m pytest -q -ra -n auto --dist loadfile -m "not slow and not browser"
 
 bench: $(STAMP)  ## benchmark figures (µs per path, samples/s, study times, peak memory); FULL=1 adds the PUMA study
 	FULL=$(FULL) $(BIN)/python -m benchmarks.run
