@@ -23,6 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # the SIMD extensions that matter for the tracker's double-precision arithmetic
 ISA_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512vl")
+
+
 def lane_instructions() -> str:
     """What the compiler made of PUMA IK's lane newton step: its vector arithmetic instructions by
     register width, packed (…pd) against scalar (…sd). Compiled afresh, since numba cannot show the

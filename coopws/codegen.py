@@ -20,7 +20,7 @@ Schur complement is left to the LU). Dense Jacobians (the total-degree homotopy)
 complements get LU loops instead (``dense_factor``): unrolled, their code grows as m^3.
 
 Where the factorisation is unrolled, the parameter homotopy also gets lane steps (``LaneSteps``:
-``velocity``, ``newton`` with the update, ``chord``): the same straight-line body once per lane in a
+``velocity``, ``newton`` with the update, ``chord``, ``endpoint``): the same straight-line body once per lane in a
 loop over the LANES lanes of a lane block (``kernel_runtime.lane_layout``), which the compiler
 vectorises across paths. The lanes and the scalar steps do the same IEEE operations per path (no
 FMA contraction: the compiler fuses packed and scalar code differently), so a path's result does
@@ -46,6 +46,7 @@ from .kernel_runtime import LANES, lane_layout
 from .sourcedigest import source_digest
 from .systems import PolynomialSystem
 from .unrolled_lu import UnrolledLU
+
 
 def cache_dir() -> Path:
     root = os.environ.get("COOPWS_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "coopws")
@@ -90,8 +91,7 @@ def _body(names, exprs):
     that are identically zero are returned apart (no line is written for them)."""
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("w"), optimizations="basic")
     printer = _Printer()
-    lines = []
-    lines += [f"    {sym} = {printer.doprint(val)}" for sym, val in replacements]
+    lines = [f"    {sym} = {printer.doprint(val)}" for sym, val in replacements]
     zeros = set()
     for name, value in zip(names, reduced):
         if value == 0:

@@ -26,14 +26,15 @@ _LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, LANE_TYPE, NEWTON_TYPE)
 # a worker's lane scratch (``_lane_buffers``): B, Y, the state, the refinement's block R and pending
 # paths, the scalar velocity and F of a path's first step
 _LANE_BUFFERS = (types.float64[::1], _C1, types.float64[:, ::1], types.float64[::1], types.int64[::1], _C1, _C1)
+# starts, data, opts, out_x, out_info
+_ARRAYS = (types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1], types.complex128[:, ::1],
+           types.float64[:, ::1])
 
 
 # the lanes' rare events (a path starts, ends, is refined) are compiled once each, not inlined at
 # every call site: the tracker's compile time
-_ARRAYS = (types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1], types.complex128[:, ::1], types.float64[:, ::1])  # starts, data, opts, out_x, out_info
-
-
-@numba.njit(types.int64(types.int64, types.int64, types.int64, NEWTON_TYPE, *_ARRAYS, types.float64[::1], _C1, types.float64[:, ::1], _C1, _C1), **_hot)
+@numba.njit(types.int64(types.int64, types.int64, types.int64, NEWTON_TYPE, *_ARRAYS, types.float64[::1], _C1,
+                        types.float64[:, ::1], _C1, _C1), **_hot)
 def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1):
     """Give ``lane`` the next path of the queue [queue, hi) whose start is regular (the others end
     SINGULAR at once, as in ``track_path``); returns the queue's new head."""
@@ -70,7 +71,7 @@ def _lanes_refine(lane_newton, lane_endpoint, pending, count, starts, data, opts
     lockstep, a lane masked once its own iteration stops; then every endpoint judged at once."""
     n_starts, n = starts.shape
     ndata = data.shape[1]
-    row_x, row_t, row_data, row_h, _, row_out, row_mask, _ = lane_layout(n, ndata)
+    row_x, row_t, row_data, row_H, _, row_out, row_mask, _ = lane_layout(n, ndata)
     for p in range(LANES):
         R[2 * row_mask * LANES + p] = 1.0 if p < count else 0.0
         R[2 * row_t * LANES + p] = 1.0
@@ -99,7 +100,7 @@ def _lanes_refine(lane_newton, lane_endpoint, pending, count, starts, data, opts
         residual, xnorm = 0.0, 0.0
         for i in range(n):
             x[i] = lane_get(R, row_x + i, p)
-            residual = _max_part(residual, lane_get(R, row_h + i, p))
+            residual = _max_part(residual, lane_get(R, row_H + i, p))
             xnorm = _max_part(xnorm, x[i])
         _endpoint_code(residual, xnorm, R[2 * row_out * LANES + p], opts, out_info[k])
 
@@ -225,9 +226,7 @@ def _lane_accept(lane, B, Y, state, opts, bounds, n, ndata):
         x = lane_get(B, row_x + i, lane)
         Y[(_Y_X * n + i) * LANES + lane] = x
         Y[(_Y_K1 * n + i) * LANES + lane] = lane_get(B, row_v + i, lane)
-        a = max(abs(x.real), abs(x.imag))
-        if a > xnorm or a != a:
-            xnorm = a
+        xnorm = _max_part(xnorm, x)
     if xnorm > opts[_MAX_NORM] or xnorm != xnorm:
         return _DIVERGED
     hom_index = int(opts[_HOM_INDEX])
