@@ -376,13 +376,17 @@ def _homotopy_source(parts: _Parts, prefix: str, pairs: int) -> list[str]:
     if pairs and len(parts.H) - pairs <= UNROLL_MAX:
         u = _unrolled(parts, pairs, full, zeros)
         lanes = _Memory(len(parts.H), parts.ndata, lanes=True)
-        functions = _steps_source(parts, prefix, u, _SCALAR) + [_unrolled_endpoint(parts, prefix, pairs, u, _SCALAR)]
+        newton, (_, chord) = _steps_source(parts, prefix, u, _SCALAR)
+        _, endpoint = _unrolled_endpoint(parts, prefix, pairs, u, _SCALAR)
+        # the lanes replace the scalar chord and endpoint (the scalar newton starts each path): those two
+        # are compiled at their first use, if any (projective tracking, a comparison with the lanes)
+        functions = [newton, (None, chord), (None, endpoint)]
         functions += _steps_source(parts, prefix, u, lanes) + [_unrolled_endpoint(parts, prefix, pairs, u, lanes)]
     else:
         functions = _dense_source(parts, prefix, full, zeros)
     out = []
     for sig, lines in functions:
-        out += ["", "", f"@numba.njit({sig}, cache=True, nogil=True, error_model='numpy')"] + lines
+        out += ["", "", f"@numba.njit({sig + ', ' if sig else ''}cache=True, nogil=True, error_model='numpy')"] + lines
     return out
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numba import prange, types
+from numba import types
 
 from .kernel_runtime import LANE_TYPE, LANES, NEWTON_TYPE, factorisation_size, lane_get, lane_layout, lane_set
 from .tracker import (_AT_INFINITY, _C1, _CORR_ITERS, _CORR_TOL, _DIVERGED, _FINAL_ITERS, _FINAL_TOL, _HOM_INDEX,
@@ -244,7 +244,7 @@ _TRACK_LANES_SIG = types.void(*_LANE_HOMOTOPY, *_ARRAYS, types.int64, types.int6
 @numba.njit(_TRACK_LANES_SIG, **_hot)
 def track_lanes(lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts, out_x, out_info, lo,
                 hi, B, Y, state, R, pending, v1, F1):
-    """Track paths lo..hi-1 of ``track_batch``'s numbering, LANES at a time (buffers: ``_lane_buffers``)."""
+    """Track paths lo..hi-1 of ``tracker.track_range``'s numbering, LANES at a time (buffers: ``_lane_buffers``)."""
     n, ndata = starts.shape[1], data.shape[1]
     max_steps, min_step = opts[_MAX_STEPS], opts[_MIN_STEP]
     bounds = _step_bounds(opts)
@@ -309,23 +309,26 @@ def _aligned_zeros(size):
     return buffer[skip:skip + size]
 
 
-@numba.njit(types.void(types.FunctionType(_TRACK_LANES_SIG), *_LANE_HOMOTOPY, *_ARRAYS, types.int64), parallel=True,
+@numba.njit(types.void(types.FunctionType(_TRACK_LANES_SIG), *_LANE_HOMOTOPY, *_ARRAYS, types.int64, types.int64),
             **_jit)
-def _track_lanes_batch(track_lanes, lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts,
-                       out_x, out_info, n_chunks):
-    """``track_batch`` over lanes: the same paths, numbering and results. ``track_lanes`` comes as a
-    function pointer, so that it is compiled once and not again inside this parallel loop."""
-    n_starts, n = starts.shape
-    total = n_starts * data.shape[0]
-    n_chunks = min(total, n_chunks)
-    for chunk in prange(n_chunks):
-        B, Y, state, R, pending, v1, F1 = _lane_buffers(n, data.shape[1])
-        track_lanes(lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts, out_x, out_info,
-                    chunk * total // n_chunks, (chunk + 1) * total // n_chunks, B, Y, state, R, pending, v1, F1)
+def track_lanes_range(track_lanes, lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts,
+                      out_x, out_info, lo, hi):
+    """``tracker.track_range`` over lanes: the same paths, numbering and results. ``track_lanes`` comes
+    as a function pointer: called directly, it would be compiled again inside this function."""
+    B, Y, state, R, pending, v1, F1 = _lane_buffers(starts.shape[1], data.shape[1])
+    track_lanes(lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts, out_x, out_info,
+                lo, hi, B, Y, state, R, pending, v1, F1)
 
 
-def track_lanes_batch(lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts, out_x, out_info,
-                      n_chunks):
-    """``track_batch`` over lanes (``track_lanes``), paths numbered and results given as there."""
-    _track_lanes_batch(track_lanes, lane_velocity, lane_newton, lane_chord, lane_endpoint, newton, starts, data, opts,
-                       out_x, out_info, n_chunks)
+@numba.njit(types.void(LANE_TYPE, LANE_TYPE, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
+                       types.float64[:, ::1], types.int64, types.int64), **_jit)
+def refine_lanes_range(lane_newton, lane_endpoint, x, data, opts, out_info, lo, hi):
+    """``tracker.refine_range`` over lanes, LANES points at a time, at the one data row ``data[0]``."""
+    R = _lane_buffers(x.shape[1], data.shape[1])[3]
+    pending = np.empty(LANES, np.int64)
+    for first in range(lo, hi, LANES):
+        count = min(LANES, hi - first)
+        for p in range(count):
+            pending[p] = first + p
+        # the points are x's "starts" of a single target: each one's data row is data[k // len(x)] = data[0]
+        _lanes_refine(lane_newton, lane_endpoint, pending, count, x, data, opts, x, out_info, R)

@@ -14,19 +14,19 @@ import numpy as np
 
 from .robots import Robot
 from .solve import SolveResult
+from .threads import TARGET_GRAIN, over_ranges
 from .tracker import ReturnCode
 
 REAL_TOL = 1e-8
 TWO_PI = 2.0 * np.pi
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _imag_and_modulus(x):
-    """max_i |Im x_i| and max_i |x_i| over the last axis of a (T, S, n) array, NaN kept (one pass:
-    numpy's reductions made realness a tenth of a study's time)."""
-    n_targets, n_paths, n = x.shape
-    imag, modulus = np.empty((n_targets, n_paths)), np.empty((n_targets, n_paths))
-    for t in numba.prange(n_targets):
+@numba.njit(cache=True, nogil=True)
+def _imag_and_modulus(x, imag, modulus, lo, hi):
+    """max_i |Im x_i| and max_i |x_i| over the last axis of a (T, S, n) array, for targets lo..hi-1, NaN
+    kept (one pass: numpy's reductions made realness a tenth of a study's time)."""
+    n_paths, n = x.shape[1:]
+    for t in range(lo, hi):
         for s in range(n_paths):
             m_imag, m_abs = 0.0, 0.0
             for i in range(n):
@@ -36,12 +36,12 @@ def _imag_and_modulus(x):
                 if b > m_abs or b != b:
                     m_abs = b
             imag[t, s], modulus[t, s] = m_imag, m_abs
-    return imag, modulus
 
 
 def realness(x: np.ndarray, tol: float = REAL_TOL) -> tuple[np.ndarray, np.ndarray]:
     """(is real, max |Im x_i|) per endpoint of a (T, S, n) array (README, Conventions)."""
-    imag, modulus = _imag_and_modulus(x)
+    imag, modulus = np.empty(x.shape[:2]), np.empty(x.shape[:2])
+    over_ranges(_imag_and_modulus, x.shape[0], x, imag, modulus, grain=TARGET_GRAIN)
     return imag <= tol * np.maximum(1.0, modulus), imag
 
 
@@ -52,35 +52,34 @@ def joint_angles(x: np.ndarray, robot: Robot, first: int = 0) -> np.ndarray:
     return np.arctan2(cs[..., 1::2], cs[..., 0::2]) - robot.offsets_rad
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _representatives(q, lo, hi, continuous):
-    """Per endpoint of q (T, S, n): the in-limit configurations it stands for (the product over joints
-    of how many q_j + 2πk lie in [lo_j, hi_j]; 1 for a continuous joint), and per joint the smallest
-    in-limit q_j + 2πk where one exists, otherwise NaN (``representatives`` wraps those)."""
-    n_targets, n_paths, n = q.shape
-    weight = np.empty((n_targets, n_paths), np.int64)
-    first = np.empty_like(q)
-    for t in numba.prange(n_targets):
+@numba.njit(cache=True, nogil=True)
+def _representatives(q, lo_limit, hi_limit, continuous, weight, first, lo, hi):
+    """Per endpoint of q (T, S, n), for targets lo..hi-1: the in-limit configurations it stands for (the
+    product over joints of how many q_j + 2πk lie in [lo_j, hi_j]; 1 for a continuous joint), and per
+    joint the smallest in-limit q_j + 2πk where one exists, otherwise NaN (``representatives`` wraps those)."""
+    n_paths, n = q.shape[1:]
+    for t in range(lo, hi):
         for s in range(n_paths):
             w = 1
             for j in range(n):
                 qj = q[t, s, j]
-                k_lo = np.ceil((lo[j] - qj) / TWO_PI)
+                k_lo = np.ceil((lo_limit[j] - qj) / TWO_PI)
                 if not continuous[j]:
-                    count = max(0.0, np.floor((hi[j] - qj) / TWO_PI) - k_lo + 1.0)
+                    count = max(0.0, np.floor((hi_limit[j] - qj) / TWO_PI) - k_lo + 1.0)
                     w *= int(count) if count == count else 0
                 rep = qj + TWO_PI * k_lo
-                first[t, s, j] = rep if rep <= hi[j] else np.nan
+                first[t, s, j] = rep if rep <= hi_limit[j] else np.nan
             weight[t, s] = w
-    return weight, first
 
 
 def representatives(q: np.ndarray, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     """(configurations per real solution, its first in-limit representative) for q of shape (T, S, n)
     (README, Conventions: every in-limit q + 2πk is its own configuration)."""
     limits = robot.limits_rad
-    weight, first = _representatives(np.ascontiguousarray(q, dtype=np.float64), limits[:, 0].copy(),
-                                     limits[:, 1].copy(), np.asarray(robot.continuous, dtype=np.bool_))
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    weight, first = np.empty(q.shape[:2], np.int64), np.empty_like(q)
+    over_ranges(_representatives, q.shape[0], q, limits[:, 0].copy(), limits[:, 1].copy(),
+                np.asarray(robot.continuous, dtype=np.bool_), weight, first, grain=TARGET_GRAIN)
     outside = np.isnan(first)
     first[outside] = np.angle(np.exp(1j * q[outside]))  # q wrapped to (-π, π], numpy's rounding as before
     return weight, first

@@ -17,6 +17,7 @@ import numpy as np
 from .codegen import cache_dir, kernel_path, kernels_for
 from .start import StartSolution, random_point, start_path, start_solution
 from .systems import PolynomialSystem
+from .threads import TARGET_GRAIN, over_ranges
 from .tracker import ReturnCode, TrackerOptions
 from .tracking import track
 
@@ -53,12 +54,10 @@ class SolveResult:
         return ReturnCode.counts(self.codes)
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def mark_duplicates(x, codes):
-    """Set DUPLICATE on every successful endpoint equal to an earlier successful one of the same target:
-    max_k |x_ik - x_jk| <= DUPLICATE_TOL (1 + max_k |x_jk|)."""
-    n_targets, n_paths, n = x.shape
-    for t in numba.prange(n_targets):
+@numba.njit(cache=True, nogil=True)
+def _mark_duplicates(x, codes, lo, hi):
+    n_paths, n = x.shape[1:]
+    for t in range(lo, hi):
         for j in range(1, n_paths):
             if codes[t, j] != _SUCCESS:
                 continue
@@ -78,6 +77,12 @@ def mark_duplicates(x, codes):
                 if diff <= DUPLICATE_TOL * (1.0 + scale):
                     codes[t, j] = _DUPLICATE
                     break
+
+
+def mark_duplicates(x: np.ndarray, codes: np.ndarray) -> None:
+    """Set DUPLICATE on every successful endpoint equal to an earlier successful one of the same target:
+    max_k |x_ik - x_jk| <= DUPLICATE_TOL (1 + max_k |x_jk|)."""
+    over_ranges(_mark_duplicates, x.shape[0], x, codes, grain=TARGET_GRAIN)
 
 
 class Solver:

@@ -19,11 +19,11 @@ from .codegen import cache_dir, kernels_for
 from .files import atomic_write
 from .sourcedigest import source_digest
 from .systems import PolynomialSystem
-from .tracker import ReturnCode, TrackerOptions, refine_batch
-from .tracking import chunk_count, track
+from .tracker import ReturnCode, TrackerOptions
+from .tracking import refine, track
 
 # the code a start solve runs (besides the system itself, in its digest): a change there is a new solve
-START_MODULES = ("start", "tracker", "lanes", "tracking", "codegen", "unrolled_lu", "kernel_runtime")
+START_MODULES = ("start", "tracker", "lanes", "tracking", "threads", "codegen", "unrolled_lu", "kernel_runtime")
 # Most total-degree paths end at singular points at infinity: stop them early (AT_INFINITY,
 # MIN_STEP at 1e-9); a lost finite solution would be found again by the monodromy loops.
 TOTAL_DEGREE_OPTIONS = TrackerOptions(initial_step=0.02, max_step=0.2, min_step=1e-9, max_steps=300, predictor_tol=1e-3,
@@ -69,13 +69,7 @@ def distinct(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
 
 def _refine_at(homotopy, x: np.ndarray, p: np.ndarray, options: TrackerOptions):
     """Newton-refine x at parameters p with the parameter homotopy; returns (x, info)."""
-    x = np.ascontiguousarray(x, dtype=np.complex128).copy()
-    info = np.empty((x.shape[0], 5))
-    data = np.concatenate([p, p])[None, :]
-    if x.shape[0]:
-        refine_batch(homotopy.newton, homotopy.endpoint, x, data, np.zeros(x.shape[0], np.int64), options.as_array(), info,
-                     chunk_count())
-    return x, info
+    return refine(homotopy, x, np.concatenate([p, p]), options)
 
 
 def _nonsingular(x: np.ndarray, info: np.ndarray) -> np.ndarray:

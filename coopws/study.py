@@ -32,7 +32,8 @@ PLANES = ("x=0", "y=0", "z=0")
 NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]*"  # a study's name starts its dataset's directory name
 # the modules a dataset's content depends on (robot model to tables); the viewer, site and CLI are not
 DATA_MODULES = ("robots", "robot_files", "systems", "codegen", "unrolled_lu", "kernel_runtime", "tracker", "lanes",
-                "tracking", "start", "solve", "multiplicity", "postfailure", "measures", "study", "chunks", "dataset")
+                "tracking", "threads", "start", "solve", "multiplicity", "postfailure", "measures", "study", "chunks",
+                "dataset")
 
 
 def code_digest(package: Path = PACKAGE) -> str:

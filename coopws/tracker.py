@@ -18,7 +18,7 @@ from enum import IntEnum
 
 import numba
 import numpy as np
-from numba import prange, types
+from numba import types
 
 from .kernel_runtime import CHORD_TYPE, ENDPOINT_TYPE, NEWTON_TYPE, factorisation_size
 
@@ -310,40 +310,35 @@ def _buffers(n):
 
 @numba.njit(
     types.void(*_HOMOTOPY, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
-               types.complex128[:, ::1], types.float64[:, ::1], types.int64),
-    parallel=True, **_jit,
+               types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64),
+    **_jit,
 )
-def track_batch(newton, chord, endpoint, starts, data, opts, out_x, out_info, n_chunks):
-    """Paths k = target * S + start for every data row (target) and start point.
+def track_range(newton, chord, endpoint, starts, data, opts, out_x, out_info, lo, hi):
+    """Paths k = lo..hi-1 of k = target * S + start, over every data row (target) and start point.
 
     Path k starts at ``starts[k % S]`` with homotopy data ``data[k // S]``; results go to
     ``out_x[k]`` and ``out_info[k]``. Each path is computed independently, so the result
-    does not depend on the number of threads or chunks.
+    does not depend on how the paths are split into ranges (``threads.over_ranges``).
     """
     n_starts, n = starts.shape
-    total = n_starts * data.shape[0]
-    n_chunks = min(total, n_chunks)
-    for chunk in prange(n_chunks):
-        k1, k2, k3, k4, xp, k_next, H, F = _buffers(n)
-        for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
-            x = out_x[k]
-            s = starts[k % n_starts]
-            for i in range(n):
-                x[i] = s[i]
-            track_path(newton, chord, endpoint, x, data[k // n_starts], opts, out_info[k], k1, k2, k3, k4, xp, k_next,
-                       H, F)
+    k1, k2, k3, k4, xp, k_next, H, F = _buffers(n)
+    for k in range(lo, hi):
+        x = out_x[k]
+        s = starts[k % n_starts]
+        for i in range(n):
+            x[i] = s[i]
+        track_path(newton, chord, endpoint, x, data[k // n_starts], opts, out_info[k], k1, k2, k3, k4, xp, k_next,
+                   H, F)
 
 
 @numba.njit(
-    types.void(NEWTON_TYPE, ENDPOINT_TYPE, types.complex128[:, ::1], types.complex128[:, ::1], types.int64[::1],
-               types.float64[::1], types.float64[:, ::1], types.int64),
-    parallel=True, **_jit,
+    types.void(NEWTON_TYPE, ENDPOINT_TYPE, types.complex128[:, ::1], types.complex128[::1], types.float64[::1],
+               types.float64[:, ::1], types.int64, types.int64),
+    **_jit,
 )
-def refine_batch(newton, endpoint, x, data, data_row, opts, out_info, n_chunks):
-    """Newton-refine points x[k] at t = 1 with homotopy data ``data[data_row[k]]``."""
-    total, n = x.shape
-    n_chunks = min(total, n_chunks)
-    for chunk in prange(n_chunks):
-        _, _, _, _, _, vel, H, F = _buffers(n)
-        for k in range(chunk * total // n_chunks, (chunk + 1) * total // n_chunks):
-            _refine(newton, endpoint, x[k], data[data_row[k]], opts, out_info[k], H, vel, F)
+def refine_range(newton, endpoint, x, data, opts, out_info, lo, hi):
+    """Newton-refine points x[lo..hi-1] at t = 1 with the homotopy data ``data``."""
+    n = x.shape[1]
+    _, _, _, _, _, vel, H, F = _buffers(n)
+    for k in range(lo, hi):
+        _refine(newton, endpoint, x[k], data, opts, out_info[k], H, vel, F)

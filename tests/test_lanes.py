@@ -4,7 +4,6 @@ The scalar steps are checked against sympy and numpy in test_systems.py; here th
 paths at once in a lane block) must give exactly what the scalar steps give per path, masked lanes must
 be left alone, and the lane tracker must end every path exactly as the scalar tracker does, failures
 included, whatever the chunking."""
-import numba
 import numpy as np
 import pytest
 
@@ -121,15 +120,10 @@ def test_lane_tracker_ends_every_path_as_the_scalar_tracker(name, options, endin
     np.testing.assert_array_equal(x_lanes, x_scalar)
     codes = ReturnCode.counts(info_lanes[..., 0].ravel())
     assert codes.get("SUCCESS", 0) > 0 and codes.get(ending, 0) > 0, codes
-    # another chunking (one chunk, one thread) changes nothing either
-    before = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        x_one, info_one = np.empty_like(x_lanes.reshape(-1, system.n)), np.empty_like(info_lanes.reshape(-1, 5))
-        lanes.track_lanes_batch(*hom.lanes, hom.newton, starts, np.ascontiguousarray(data),
-                                  options.as_array(), x_one, info_one, 1)
-    finally:
-        numba.set_num_threads(before)
+    # another chunking (all paths in one range, on this thread) changes nothing either
+    x_one, info_one = np.empty_like(x_lanes.reshape(-1, system.n)), np.empty_like(info_lanes.reshape(-1, 5))
+    lanes.track_lanes_range(lanes.track_lanes, *hom.lanes, hom.newton, starts, np.ascontiguousarray(data),
+                            options.as_array(), x_one, info_one, 0, x_one.shape[0])
     np.testing.assert_array_equal(info_one, info_lanes.reshape(-1, 5))
     np.testing.assert_array_equal(x_one, x_lanes.reshape(-1, system.n))
 
@@ -162,3 +156,24 @@ def test_lane_tracker_on_the_coupled_system_as_the_scalar_tracker():
     np.testing.assert_array_equal(info_lanes, info_scalar)
     np.testing.assert_array_equal(x_lanes, x_scalar)
     assert (info_lanes[..., 0] == ReturnCode.SUCCESS).sum() > 1000
+
+
+@pytest.mark.parametrize("name", ["puma", "general 3R"])
+def test_lane_refinement_is_the_scalar_refinement(name):
+    """Refinement at t = 1 (the start solve's last step), LANES points at a time with a partial last
+    group: near-solutions, far points, a singular point and a non-finite one end as in the scalar refine."""
+    system = SYSTEMS[name]()
+    solver = Solver(system, seed=0)
+    rng = np.random.default_rng(11)
+    p = solver.start.p_star
+    near = solver.start.solutions * (1 + 1e-3 * rng.standard_normal(solver.start.solutions.shape))
+    far = rng.standard_normal((5, system.n)) + 1j * rng.standard_normal((5, system.n))
+    x = np.vstack([near, far, np.zeros((1, system.n)), np.full((1, system.n), np.nan)])
+    assert x.shape[0] % LANES
+    hom = solver.kernels.param
+    x_lanes, info_lanes = tracking.refine(hom, x, np.concatenate([p, p]), solver.options)
+    x_scalar, info_scalar = tracking.refine(_scalar(hom), x, np.concatenate([p, p]), solver.options)
+    np.testing.assert_array_equal(info_lanes, info_scalar)
+    np.testing.assert_array_equal(x_lanes, x_scalar)
+    codes = ReturnCode.counts(info_lanes[:, 0])
+    assert codes.get("SUCCESS", 0) >= near.shape[0] // 2 and len(codes) > 1, codes

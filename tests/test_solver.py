@@ -154,14 +154,15 @@ def test_presets_agree():
 def test_second_run_compiles_nothing(tmp_path):
     script = textwrap.dedent("""
         import json, numpy as np
-        from coopws import api, lanes, tracker
+        from coopws import api, lanes, multiplicity, solve, tracker
         from coopws.codegen import kernels_for
         from coopws.systems import ik_system
         robot = api.load_robot("planar2")
         api.solve_points(robot, [[1.0, 1.0]])
         k = kernels_for(ik_system(robot))
-        fns = [tracker.track_batch, lanes._track_lanes_batch, lanes.track_lanes, tracker.refine_batch,
-               *k.param[:3], *k.param.lanes, *k.total_degree[:3]]
+        fns = [tracker.track_range, tracker.refine_range, lanes.track_lanes_range, lanes.track_lanes,
+               lanes.refine_lanes_range, multiplicity._imag_and_modulus, multiplicity._representatives,
+               solve._mark_duplicates, *k.param[:3], *k.param.lanes, *k.total_degree[:3]]
         print(json.dumps([sum(f.stats.cache_misses.values()) for f in fns]))
     """)
     env = {**os.environ, "COOPWS_CACHE": str(tmp_path / "cache")}
@@ -170,4 +171,4 @@ def test_second_run_compiles_nothing(tmp_path):
     second = json.loads(runs[1].stdout.strip().splitlines()[-1])
     assert second == [0] * len(second)
     first = json.loads(runs[0].stdout.strip().splitlines()[-1])
-    assert sum(first[4:]) > 0  # the kernels were compiled on the first run
+    assert sum(first[8:]) > 0  # the kernels were compiled on the first run
