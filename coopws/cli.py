@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import math
 import re
@@ -296,7 +297,20 @@ def _emit(record: dict, as_json: bool) -> None:
         print("   ", "  ".join(f"{k}={v}" for k, v in c.items()))
 
 
+def _reuse_freed_memory() -> None:
+    """Keep freed memory for the next allocation (glibc): numpy's large temporaries otherwise come
+    back from the kernel as fresh pages every time, a page fault per 4 KiB, a tenth of a study's time."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:  # not glibc: its own allocator's defaults
+        return
+    m_trim_threshold, m_mmap_threshold = -1, -3  # malloc.h
+    libc.mallopt(m_mmap_threshold, 1 << 30)
+    libc.mallopt(m_trim_threshold, (1 << 31) - 1)
+
+
 def main(argv=None) -> int:
+    _reuse_freed_memory()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
