@@ -8,6 +8,7 @@ dataset does not depend on how (or where, or in how many runs) the units were co
 """
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import os
@@ -17,17 +18,19 @@ import signal
 import socket
 import sys
 import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, replace
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
+import numba
 import numpy as np
 import pandas as pd
 
 from . import __version__
 from .errors import InputError, RunFault
 from .files import atomic_write
-from .measures import convergence, estimate, omega_values, optimum_and_ties, wcap_values
+from .measures import OmegaCells, convergence, estimate, wcap_values
 from .robots import robot_from_dict, robot_to_dict
 from .chunks import COMPUTE, stack
 from .solve import solver_for
@@ -116,16 +119,32 @@ def precompute(study: StudyConfig, out: Path, workers: int | None = None, schedu
         bar.set_postfix(paths_per_s=f"{stats['paths'] / elapsed:.3g}", failed=stats["failed"])
 
     if scheduler is None:
-        if workers:
-            import numba
-            numba.set_num_threads(max(1, min(workers, numba.config.NUMBA_NUM_THREADS)))
-        for kind, k, pts in todo:
-            store(kind, k, run_unit(study, kind, pts))
+        threads = numba.get_num_threads() if not workers else max(1, min(workers, numba.config.NUMBA_NUM_THREADS))
+        _run_local(study, todo, store, threads)
     else:
         _run_dask(*dask, study, todo, store, directory)
     bar.close()
     _reduce(study, directory, time.perf_counter() - began, run)
     return directory
+
+
+def _run_local(study: StudyConfig, todo: list, store, threads: int) -> None:
+    """The units in this process, two at a time given two threads or more: one unit's Python (grasp
+    points, counts) runs while the other's paths are tracked, which holds no GIL. Each is stored as
+    it finishes; its tracking runs on ``threads`` threads."""
+    def run(kind, k, pts):
+        numba.set_num_threads(threads)  # numba's thread count is per thread
+        return kind, k, run_unit(study, kind, pts)
+
+    in_flight = 2 if threads > 1 else 1
+    queue = iter(todo)
+    with ThreadPoolExecutor(in_flight, thread_name_prefix="coopws-unit") as pool:
+        running = {pool.submit(run, *unit) for unit in itertools.islice(queue, in_flight)}
+        while running:
+            done, running = wait(running, return_when=FIRST_COMPLETED)
+            for finished in done:
+                store(*finished.result())
+                running |= {pool.submit(run, *unit) for unit in itertools.islice(queue, 1)}
 
 
 def _resume(study: StudyConfig, directory: Path) -> tuple[list, dict]:
@@ -291,33 +310,38 @@ def _wf_table(study: StudyConfig, data: dict[str, np.ndarray], rep) -> pd.DataFr
 def _omega_tables(study: StudyConfig, data: dict[str, np.ndarray], m1: np.ndarray, wcap: np.ndarray, rep):
     """Ω_λ on the (ψ, δ, a) grid per (count, λ, segment, helper), and each helper's optimum, ranked among the helpers."""
     V = study.volume
-    H, Y, D, A = len(study.robot2), len(study.yaw2_deg), len(study.delta), len(study.a)
-    omega_rows, optimum_rows = [], []
+    Y, D, A = len(study.yaw2_deg), len(study.delta), len(study.a)
+    gap = m1.reshape(-1, 1, 1, 1) - wcap  # (N, H, Y, D): m1 outside W∩
+    blocks = {}  # (count, λ, segment, helper) -> (Ω rows, optimum row)
     for count, col in COUNTS.items():
-        counts = data[col].astype(np.int64)  # (N, H, Y, D, A, G)
-        for lam in study.lam:
-            for g, seg in enumerate(study.segments):
-                at_best = []  # each helper's per-sample Ω at its optimum: the helpers are compared on the same samples
-                for h, helper in enumerate(study.robot2):
-                    # Ω over (ψ, δ, a): wcap per (ψ, δ) broadcast over a
-                    per_sample = omega_values(lam, counts[:, h, ..., g].reshape(-1, Y * D, A), m1,
-                                              wcap[:, h].reshape(-1, Y * D))
-                    value, se, best, tied, dse = optimum_and_ties(per_sample, V, rep)
+        counts = data[col]  # (N, H, Y, D, A, G)
+        for g, seg in enumerate(study.segments):
+            at_best = {lam: [] for lam in study.lam}  # each helper's per-sample Ω at its optimum, on the same samples
+            for h, helper in enumerate(study.robot2):
+                # Ω over (ψ, δ, a): wcap per (ψ, δ) broadcast over a
+                cells = OmegaCells(counts[:, h, ..., g].reshape(-1, Y * D, A), gap[:, h].reshape(-1, Y * D), V, rep)
+                for lam in study.lam:
+                    value, se, best, tied, dse = cells.optimum(lam)
                     value, se, tied, dse = (x.reshape(Y, D, A) for x in (value, se, tied, dse))
                     yb, db, ab = np.unravel_index(best, (Y, D, A))
-                    at_best.append(per_sample.reshape(-1, Y * D * A)[:, best])
-                    for i, row in _rows(study, "yaw2", "delta", "a"):
-                        omega_rows.append({"robot2": helper, "count": count, "lam": lam, "segment": seg, **row,
-                                           "omega": float(value[i]), "omega_se": float(se[i]), "tied": bool(tied[i]),
-                                           "diff_se": float(dse[i]), "is_optimum": bool(i == (yb, db, ab))})
-                    optimum_rows.append({"robot2": helper, "count": count, "lam": lam, "segment": seg,
-                                         "yaw2": study.yaw2_deg[yb], "delta": study.delta[db], "a": study.a[ab],
-                                         "omega": float(value[yb, db, ab]), "omega_se": float(se[yb, db, ab]),
-                                         "n_tied": int(tied.sum())})
-                rank, helper_tied = _rank_helpers(np.stack(at_best, axis=1), V, rep)
-                for row, r, t in zip(optimum_rows[-H:], rank, helper_tied):
-                    row.update(helper_rank=int(r), helper_tied=bool(t))
-    return pd.DataFrame(omega_rows), pd.DataFrame(optimum_rows)
+                    at_best[lam].append((1.0 - lam) * counts[:, h, yb, db, ab, g] + lam * gap[:, h, yb, db])
+                    rows = [{"robot2": helper, "count": count, "lam": lam, "segment": seg, **row,
+                             "omega": float(value[i]), "omega_se": float(se[i]), "tied": bool(tied[i]),
+                             "diff_se": float(dse[i]), "is_optimum": bool(i == (yb, db, ab))}
+                            for i, row in _rows(study, "yaw2", "delta", "a")]
+                    optimum = {"robot2": helper, "count": count, "lam": lam, "segment": seg,
+                               "yaw2": study.yaw2_deg[yb], "delta": study.delta[db], "a": study.a[ab],
+                               "omega": float(value[yb, db, ab]), "omega_se": float(se[yb, db, ab]),
+                               "n_tied": int(tied.sum())}
+                    blocks[count, lam, seg, helper] = rows, optimum
+            for lam in study.lam:
+                rank, helper_tied = _rank_helpers(np.stack(at_best[lam], axis=1), V, rep)
+                for helper, r, t in zip(study.robot2, rank, helper_tied):
+                    blocks[count, lam, seg, helper][1].update(helper_rank=int(r), helper_tied=bool(t))
+    order = [(c, lam, seg, helper) for c in COUNTS for lam in study.lam for seg in study.segments
+             for helper in study.robot2]
+    return (pd.DataFrame([row for key in order for row in blocks[key][0]]),
+            pd.DataFrame([blocks[key][1] for key in order]))
 
 
 def _rank_helpers(at_best: np.ndarray, volume: float, rep) -> tuple[np.ndarray, np.ndarray]:

@@ -1,6 +1,7 @@
 """Workspace measures with standard errors, Ω_λ, its optimum and the statistically tied cells.
 
-Pure functions over per-sample arrays. Every estimate is |S| · mean(values); its standard
+Pure functions over per-sample arrays (and ``OmegaCells``, Ω_λ's estimates from sums over the samples).
+Every estimate is |S| · mean(values); its standard
 error is |S| · std/√N for Monte Carlo, and the spread of the replicate means for scrambled
 Sobol (R randomised replicates). The same samples serve every (δ, a, segment) cell, so
 differences between cells are paired and precise.
@@ -18,9 +19,8 @@ def estimate(values: np.ndarray, volume: float, replicate: np.ndarray | None = N
         mean = values.mean(axis=0)
         se = values.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else np.full_like(mean, np.inf)
         return volume * mean, volume * se
-    labels = np.unique(replicate)
-    means = np.stack([values[replicate == r].mean(axis=0) for r in labels])
-    se = means.std(axis=0, ddof=1) / np.sqrt(labels.size) if labels.size > 1 else np.full_like(means[0], np.inf)
+    means = _replicate_means(values, replicate)
+    se = means.std(axis=0, ddof=1) / np.sqrt(means.shape[0]) if means.shape[0] > 1 else np.full_like(means[0], np.inf)
     return volume * means.mean(axis=0), volume * se
 
 
@@ -31,32 +31,68 @@ def wcap_values(m1: np.ndarray, m2: np.ndarray) -> dict[str, np.ndarray]:
     return {"wcap": np.where(both, m1b, 0), "wcap_area": both.astype(np.int64), "wcap_min": np.minimum(m1b, m2)}
 
 
-def omega_values(lam: float, wf: np.ndarray, m1: np.ndarray, wcap: np.ndarray) -> np.ndarray:
-    """Per-sample Ω_λ integrand: (1 - λ) m_f + λ (m1 - m1·[in W∩]), broadcast over the cells.
+def _replicate_means(values: np.ndarray, replicate: np.ndarray) -> np.ndarray:
+    """(R, ...) the mean of ``values`` over each Sobol replicate's samples."""
+    return np.stack([values[replicate == r].mean(axis=0) for r in np.unique(replicate)])
 
-    ``wf`` (N, D, A, ...) over δ then a; ``wcap`` (N, D) per δ.
+
+class OmegaCells:
+    """Ω_λ on the (ψ·δ, a) cells of one count, segment and helper, for every λ.
+
+    The per-sample integrand Ω_λ = (1 - λ)·wf + λ·gap (gap = m1 - m1·[in W∩], per ψ·δ cell row) is
+    linear in λ, so its means, variances and the paired differences' variances follow from the sums
+    of wf and gap over the samples, of their squares and of their products; Ω (N × cells) is never
+    formed. The counts are integers: their sums are exact in float64 (below 2^53), so identical cells
+    have exactly equal estimates and a difference of exactly 0. For scrambled Sobol the "samples" are
+    the R replicate means, as in ``estimate``.
     """
-    extra = wf.ndim - 2
-    m1b = m1.reshape((-1,) + (1,) * (wf.ndim - 1))
-    capb = wcap.reshape(wcap.shape + (1,) * extra)
-    return (1.0 - lam) * wf + lam * (m1b - capb)
 
+    def __init__(self, wf: np.ndarray, gap: np.ndarray, volume: float, replicate: np.ndarray | None = None):
+        """``wf`` (N, K, A) per cell, ``gap`` (N, K) per row of cells."""
+        if replicate is not None:
+            wf, gap = _replicate_means(wf, replicate), _replicate_means(gap, replicate)
+        n, rows, per_row = wf.shape
+        self.volume, self.n = volume, n
+        self.wf, self.gap = wf.reshape(n, -1).astype(np.float64), gap.astype(np.float64)
+        self._row = np.repeat(np.arange(rows), per_row)  # each cell's row of gap
+        self.sum_wf, self.sum_gap = self.wf.sum(axis=0), self.gap.sum(axis=0)
+        self.var_wf = self._centred(np.einsum("nc,nc->c", self.wf, self.wf), self.sum_wf, self.sum_wf)
+        self.var_gap = self._centred(np.einsum("nk,nk->k", self.gap, self.gap), self.sum_gap, self.sum_gap)[self._row]
+        cross = np.einsum("nka,nk->ka", self.wf.reshape(n, rows, per_row), self.gap).ravel()
+        self.cov = self._centred(cross, self.sum_wf, self.sum_gap[self._row])
 
-def optimum_and_ties(omega_samples: np.ndarray, volume: float, replicate: np.ndarray | None = None):
-    """Best cell of Ω (over all axes after the first) and the cells tied with it.
+    def _centred(self, sum_xy, sum_x, sum_y):
+        """Σ (x - x̄)(y - ȳ) from Σxy, Σx, Σy."""
+        return sum_xy - sum_x * sum_y / self.n
 
-    Returns (value, se, flat index of the best cell, tied mask, paired-difference se).
-    Tied: the paired (same-sample) difference to the best cell is within 2 SE.
-    """
-    N = omega_samples.shape[0]
-    flat = omega_samples.reshape(N, -1)
-    value, se = estimate(flat, volume, replicate)
-    best = int(np.argmax(value))
-    diff_value, diff_se = estimate(flat[:, best : best + 1] - flat, volume, replicate)
-    tied = diff_value <= 2.0 * diff_se  # "<=": identical cells (difference and its SE 0) are tied
-    tied[best] = True
-    shape = omega_samples.shape[1:]
-    return value.reshape(shape), se.reshape(shape), best, tied.reshape(shape), diff_se.reshape(shape)
+    def _se(self, centred):
+        """The standard error of a mean whose samples' centred sum of squares is ``centred``."""
+        if self.n < 2:
+            return np.full_like(centred, np.inf)
+        return self.volume * np.sqrt(np.maximum(centred, 0.0) / (self.n - 1) / self.n)
+
+    def optimum(self, lam: float):
+        """The best cell of Ω_λ and the cells tied with it: (value, se, flat index of the best cell, tied
+        mask, paired-difference se), each over the K·A cells (flat). Tied: the paired (same-sample)
+        difference to the best cell is within 2 SE."""
+        alpha, beta = 1.0 - lam, lam
+        value = self.volume * (alpha * self.sum_wf + beta * self.sum_gap[self._row]) / self.n
+        se = self._se(alpha**2 * self.var_wf + beta**2 * self.var_gap + 2 * alpha * beta * self.cov)
+        best = int(np.argmax(value))
+        row = self._row[best]
+        # centred cross sums of the best cell's wf and gap with every cell's
+        wf_wf = self._centred(self.wf.T @ self.wf[:, best], self.sum_wf[best], self.sum_wf)
+        gap_gap = self._centred(self.gap.T @ self.gap[:, row], self.sum_gap[row], self.sum_gap)[self._row]
+        wfb_gap = self._centred(self.gap.T @ self.wf[:, best], self.sum_wf[best], self.sum_gap)[self._row]
+        gapb_wf = self._centred(self.wf.T @ self.gap[:, row], self.sum_gap[row], self.sum_wf)
+        # Var(Ω_best - Ω_c) · (n - 1), term by term
+        diff = (alpha**2 * (self.var_wf[best] + self.var_wf - 2 * wf_wf)
+                + beta**2 * (self.var_gap[best] + self.var_gap - 2 * gap_gap)
+                + 2 * alpha * beta * (self.cov[best] + self.cov - wfb_gap - gapb_wf))
+        diff_se = self._se(diff)
+        tied = value[best] - value <= 2.0 * diff_se  # "<=": identical cells (difference and its SE 0) are tied
+        tied[best] = True
+        return value, se, best, tied, diff_se
 
 
 def convergence(m1: np.ndarray, volume: float, replicate: np.ndarray | None = None, points: int = 12):

@@ -15,7 +15,7 @@ import pytest
 from coopws import api, paper
 from coopws.dataset import KILL_BEFORE_RENAME, TABLES, load_dataset, precompute
 from coopws.errors import InputError
-from coopws.measures import estimate, optimum_and_ties
+from coopws.measures import OmegaCells, estimate
 from coopws.robot_files import load_robot
 from coopws.study import code_digest, parse_study, sample_points
 
@@ -141,14 +141,47 @@ def test_precompute_cli_bad_input(tmp_path):
     assert not out.exists()  # nothing half-written, not even the directory
 
 
-def test_measures_and_ties_are_consistent():
-    rng = np.random.default_rng(0)
-    base = rng.integers(0, 3, 5000)
-    cells = np.stack([base, base + (rng.random(5000) < 0.5), base + (rng.random(5000) < 0.01)], axis=1)
-    value, se, best, tied, diff_se = optimum_and_ties(cells, 16.0)
-    assert best == 1 and tied[1] and not tied[0]
-    v, s = estimate(cells[:, 0], 16.0)
-    assert abs(v - 16 * base.mean()) < 1e-12 and abs(s - 16 * base.std(ddof=1) / np.sqrt(5000)) < 1e-12
+def _omega_by_samples(lam, wf, gap, volume, replicate):
+    """The oracle: Ω_λ formed per sample, its estimates and ties by numpy's mean and std directly."""
+    n, rows, per_row = wf.shape
+    omega = (1 - lam) * wf.reshape(n, -1) + lam * np.repeat(gap, per_row, axis=1)
+    if replicate is not None:
+        omega = np.stack([omega[replicate == r].mean(axis=0) for r in np.unique(replicate)])
+    k = omega.shape[0]
+    value, se = volume * omega.mean(axis=0), volume * omega.std(axis=0, ddof=1) / np.sqrt(k)
+    best = int(np.argmax(value))
+    diff = omega[:, best:best + 1] - omega
+    diff_value, diff_se = volume * diff.mean(axis=0), volume * diff.std(axis=0, ddof=1) / np.sqrt(k)
+    tied = diff_value <= 2 * diff_se
+    tied[best] = True
+    return value, se, best, tied, diff_se
+
+
+@pytest.mark.parametrize("sobol", [False, True])
+def test_omega_from_sums_is_omega_from_samples(sobol):
+    """Ω_λ's estimates from OmegaCells' sums equal those of the per-sample Ω, for MC and Sobol, with cells
+    that are identical (tied, difference exactly 0), constant, close to the best and far from it."""
+    rng = np.random.default_rng(4)
+    n, rows, per_row = 6000, 3, 5
+    m1 = rng.integers(0, 5, n)
+    wf = np.minimum(m1[:, None, None], rng.integers(0, 5, (n, rows, per_row)))
+    wf[:, 1, 2] = wf[:, 1, 1]  # identical cells
+    wf[:, 2, 0] = 0  # a cell that holds nothing (a = 0 on the failed joint's axis)
+    wf[:, 0, 3] = np.maximum(wf[:, 0, 4] - (rng.random(n) < 0.02), 0)  # close to its neighbour
+    gap = m1[:, None] * (rng.random((n, rows)) < 0.3)
+    replicate = np.repeat(np.arange(8), n // 8) if sobol else None
+    cells = OmegaCells(wf, gap, 16.0, replicate)
+    for lam in (0.0, 1 / 3, 0.5, 1.0):
+        value, se, best, tied, diff_se = cells.optimum(lam)
+        want = _omega_by_samples(lam, wf, gap, 16.0, replicate)
+        np.testing.assert_allclose(value, want[0], rtol=1e-12)
+        np.testing.assert_allclose(se, want[1], rtol=1e-9)
+        assert best == want[2]
+        np.testing.assert_array_equal(tied, want[3])
+        np.testing.assert_allclose(diff_se, want[4], rtol=1e-7, atol=1e-12 * se.max())
+        assert tied[7] == tied[6] and (diff_se[7] == 0) == (best in (6, 7))  # the identical pair
+    v, s = estimate(m1, 16.0)
+    assert abs(v - 16 * m1.mean()) < 1e-12 and abs(s - 16 * m1.std(ddof=1) / np.sqrt(n)) < 1e-12
 
 
 # 24 sample chunks and 3 map chunks: a run is seen part-way through by polling, never by a timer
