@@ -88,7 +88,7 @@ def first_run_compile() -> float:
 def study_run(config: Path, label: str) -> dict:
     """`coopws precompute` end to end in a child process: interpreter start, imports and the start
     solves included (a fresh start-solve cache), with a warm kernel cache and a cold output directory."""
-    from coopws.codegen import cache_dir
+    from coopws.files import cache_dir
 
     with tempfile.TemporaryDirectory() as out, tempfile.TemporaryDirectory() as cache:
         os.symlink(cache_dir() / "kernels", Path(cache) / "kernels")

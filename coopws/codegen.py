@@ -32,7 +32,6 @@ The module is written once per system digest under the cache directory; numba's
 from __future__ import annotations
 
 import importlib.util
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,16 +40,11 @@ from typing import Callable, NamedTuple
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-from .files import atomic_write
+from .files import atomic_write, cache_dir
 from .kernel_runtime import LANES, lane_layout
 from .sourcedigest import source_digest
 from .systems import PolynomialSystem
 from .unrolled_lu import UnrolledLU
-
-
-def cache_dir() -> Path:
-    root = os.environ.get("COOPWS_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "coopws")
-    return Path(root)
 
 
 class _Printer(PythonCodePrinter):

@@ -1,9 +1,16 @@
-"""Writing files so that no reader, and no rerun after a kill, ever sees one half-written."""
+"""Where coopws keeps its caches, and writing files so that no reader, and no rerun after a kill, ever
+sees one half-written."""
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
 from pathlib import Path
+
+
+def cache_dir() -> Path:
+    """The cache root: $COOPWS_CACHE, else ~/.cache/coopws (kernels, start solutions, code digests)."""
+    root = os.environ.get("COOPWS_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "coopws")
+    return Path(root)
 
 
 def atomic_write(path: Path, write: Callable[[Path], None]) -> None:

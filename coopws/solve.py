@@ -14,7 +14,8 @@ from functools import lru_cache
 import numba
 import numpy as np
 
-from .codegen import cache_dir, kernel_path, kernels_for
+from .codegen import kernel_path, kernels_for
+from .files import cache_dir
 from .start import StartSolution, random_point, start_path, start_solution
 from .systems import PolynomialSystem
 from .threads import TARGET_GRAIN, over_ranges

@@ -1,6 +1,8 @@
 """Digests of coopws's own code: what a cache or dataset was made by, so that other code gets another key.
 
 The syntax trees are hashed without docstrings: editing prose keeps every key, editing code changes it.
+Parsing costs a quarter of a second for the package, so each module's digest is kept in the cache under
+the hash of its bytes: content-addressed, it can never be stale.
 """
 from __future__ import annotations
 
@@ -9,7 +11,35 @@ import hashlib
 from functools import cache
 from pathlib import Path
 
+from .files import atomic_write, cache_dir
+
 PACKAGE = Path(__file__).parent
+
+
+def _syntax_digest(source: str) -> str:
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
+                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+            node.body = body[1:] or [ast.Pass()]
+    return hashlib.sha256(ast.dump(tree).encode()).hexdigest()
+
+
+def _module_digest(path: Path) -> str:
+    raw = path.read_bytes()
+    memo = cache_dir() / "digests" / hashlib.sha256(raw).hexdigest()
+    try:
+        return memo.read_text()
+    except OSError:
+        pass
+    digest = _syntax_digest(raw.decode("utf-8"))
+    try:
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(memo, lambda tmp: tmp.write_text(digest))
+    except OSError:  # a read-only cache: the digest is the same, only slower next time
+        pass
+    return digest
 
 
 @cache
@@ -17,11 +47,5 @@ def source_digest(modules: tuple[str, ...], package: Path = PACKAGE) -> str:
     """A digest of the named modules of ``package`` (e.g. ``("codegen",)``), docstrings aside."""
     h = hashlib.sha256()
     for name in modules:
-        tree = ast.parse((package / f"{name}.py").read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            body = getattr(node, "body", None)
-            if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
-                    and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
-                node.body = body[1:] or [ast.Pass()]
-        h.update(name.encode() + b"\0" + ast.dump(tree).encode())
+        h.update(name.encode() + b"\0" + _module_digest(package / f"{name}.py").encode())
     return h.hexdigest()[:16]

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .codegen import cache_dir, kernels_for
-from .files import atomic_write
+from .codegen import kernels_for
+from .files import atomic_write, cache_dir
 from .sourcedigest import source_digest
 from .systems import PolynomialSystem
 from .tracker import ReturnCode, TrackerOptions

@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 
 from coopws import codegen, start
-from coopws.codegen import KERNEL_MODULES, cache_dir, kernels_for
+from coopws.codegen import KERNEL_MODULES, kernels_for
+from coopws.files import cache_dir
 from coopws.robot_files import load_robot
 from coopws.sourcedigest import PACKAGE, source_digest
 from coopws.start import START_MODULES, start_solution
