@@ -3,14 +3,48 @@ has lane steps, the scalar one (coopws.tracker) otherwise; the same results eith
 threads of ``coopws.threads``."""
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
+from numba.core.types.function_type import WrapperAddressProtocol
+from numba.experimental.function_type import _get_wrapper_address
 
 from .codegen import Homotopy
-from .lanes import refine_lanes_range, track_lanes, track_lanes_range
+from .kernel_runtime import CHORD_SIG, ENDPOINT_SIG, LANE_SIG, NEWTON_SIG
+from .lanes import _TRACK_LANES_SIG, refine_lanes_range, track_lanes, track_lanes_range
 from .threads import over_ranges
 from .tracker import INFO_FIELDS, TrackerOptions, refine_range, track_range
 
 PATH_GRAIN = 64  # paths per thread at least: about 0.1 ms of work, twice a thread's hand-off
+
+
+class _Address(WrapperAddressProtocol):
+    """A compiled function passed to compiled code by its address, looked up once: passed as a numba
+    dispatcher, its address is looked up in LLVM at every call from Python (0.2 ms for the tracker's six)."""
+
+    def __init__(self, dispatcher, sig):
+        self._dispatcher, self._sig = dispatcher, sig  # the dispatcher keeps the code alive
+        self._address = _get_wrapper_address(dispatcher, sig)
+
+    def __wrapper_address__(self):
+        return self._address
+
+    def signature(self):
+        return self._sig
+
+
+@cache
+def _lane_functions(homotopy: Homotopy) -> tuple:
+    """track_lanes, the lane steps and the scalar newton (``track_lanes_range``'s functions) by address."""
+    return (_Address(track_lanes, _TRACK_LANES_SIG), *(_Address(f, LANE_SIG) for f in homotopy.lanes),
+            _Address(homotopy.newton, NEWTON_SIG))
+
+
+@cache
+def _scalar_functions(homotopy: Homotopy) -> tuple:
+    """newton, chord and endpoint (``track_range``'s functions) by address."""
+    return (_Address(homotopy.newton, NEWTON_SIG), _Address(homotopy.chord, CHORD_SIG),
+            _Address(homotopy.endpoint, ENDPOINT_SIG))
 
 
 def track(homotopy: Homotopy, starts: np.ndarray, data: np.ndarray, options: TrackerOptions
@@ -23,11 +57,9 @@ def track(homotopy: Homotopy, starts: np.ndarray, data: np.ndarray, options: Tra
     out_info = np.empty((n_targets * n_starts, len(INFO_FIELDS)), np.float64)
     arrays = (starts, data, options.as_array(), out_x, out_info)
     if homotopy.lanes is not None and options.homogeneous_index < 0:
-        over_ranges(track_lanes_range, out_x.shape[0], track_lanes, *homotopy.lanes, homotopy.newton, *arrays,
-                    grain=PATH_GRAIN)
+        over_ranges(track_lanes_range, out_x.shape[0], *_lane_functions(homotopy), *arrays, grain=PATH_GRAIN)
     else:
-        over_ranges(track_range, out_x.shape[0], homotopy.newton, homotopy.chord, homotopy.endpoint, *arrays,
-                    grain=PATH_GRAIN)
+        over_ranges(track_range, out_x.shape[0], *_scalar_functions(homotopy), *arrays, grain=PATH_GRAIN)
     return out_x.reshape(n_targets, n_starts, n), out_info.reshape(n_targets, n_starts, len(INFO_FIELDS))
 
 
