@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from .multiplicity import ik_counts
-from .postfailure import Grasp, decomposed, decomposed_cells, to_robot2_frame
+from .postfailure import Grasp, cell_points, decomposed, decomposed_cells, to_robot2_frame
 from .solve import solver_for
 from .study import StudyConfig
 from .systems import ik_system
@@ -117,6 +117,7 @@ def compute_samples(study: StudyConfig, points: np.ndarray) -> SamplesChunk:
     retried2 = retried_f = 0
     paths = res1.paths
     frames1 = r1.body_frames(c1.q)
+    grasp_points = None  # the same for every δ, ψ and helper: computed with the first cells
     for h, r2 in enumerate(study.r2):
         solver2 = solver_for(ik_system(r2), study.seed)
         for y, yaw in enumerate(study.yaw2_deg):
@@ -128,7 +129,9 @@ def compute_samples(study: StudyConfig, points: np.ndarray) -> SamplesChunk:
                 retried2 += int(res.retried.sum())
                 paths += res.paths
                 grasps = [Grasp(delta, a, label, yaw) for label in study.segments for a in study.a]
-                pf = decomposed_cells(r1, c1, grasps, solver2, r2, frames1=frames1)
+                if grasp_points is None:
+                    grasp_points = cell_points(r1, frames1, grasps)
+                pf = decomposed_cells(r1, c1, grasps, solver2, r2, grasp_points)
                 # cells run segment-major: (G, A) -> (A, G)
                 m_f[:, h, y, d] = pf.m_f.reshape(G, A, T).transpose(2, 1, 0)
                 n_pairs[:, h, y, d] = pf.n_pairs.reshape(G, A, T).transpose(2, 1, 0)

@@ -70,8 +70,8 @@ class Grasp:
         return robot1.segment(self.segment)
 
 
-def to_robot2_frame(points: np.ndarray, delta: float, yaw2_deg: float) -> np.ndarray:
-    """World points in robot 2's base frame: Rz(-ψ)·(P - (δ, 0, 0))."""
+def to_robot2_frame(points: np.ndarray, delta, yaw2_deg) -> np.ndarray:
+    """World points in robot 2's base frame: Rz(-ψ)·(P - (δ, 0, 0)); δ and ψ scalars or one per point."""
     psi = np.radians(yaw2_deg)
     c, s = np.cos(psi), np.sin(psi)
     px, py = points[..., 0] - delta, points[..., 1]
@@ -163,39 +163,46 @@ class CellCounts:
     paths: int  # robot-2 paths tracked
 
 
+def cell_points(robot1: Robot, frames1: np.ndarray, grasps: list[Grasp]) -> np.ndarray:
+    """(C, T, S1, dim) each grasp's point P(a) at every robot-1 solution, from robot 1's body frames
+    (T, S1, n, 3, 4) at them."""
+    return np.stack([robot1.grasp_point(g.on(robot1), g.a, frames1) for g in grasps])
+
+
 def decomposed_cells(robot1: Robot, ik1: IKCounts, grasps: list[Grasp], solver2: Solver, robot2: Robot,
-                     frames1: np.ndarray | None = None) -> CellCounts:
-    """``decomposed`` for many grasps by one helper, with one robot-2 solve for all."""
-    frames = frames1 if frames1 is not None else robot1.body_frames(ik1.q)
-    segments = [g.on(robot1) for g in grasps]
-    points = np.stack([robot1.grasp_point(seg, g.a, frames) for seg, g in zip(segments, grasps)])
+                     points: np.ndarray | None = None) -> CellCounts:
+    """``decomposed`` for many grasps by one helper, with one robot-2 solve for all. ``points``: the
+    grasps' ``cell_points``, when the caller has them (a study's are the same for every δ and ψ)."""
+    if points is None:
+        points = cell_points(robot1, robot1.body_frames(ik1.q), grasps)
     held = ik1.weight > 0
-    solved = np.stack([held & (not robot1.holds_nothing(seg, g.a)) for seg, g in zip(segments, grasps)])
-    m2, failed2, singular2, retried2, paths, _ = _robot2_at_grasps(points, solved, grasps, solver2, robot2)
+    solved = np.stack([held & (not robot1.holds_nothing(g.on(robot1), g.a)) for g in grasps])
+    m2, failed2, singular2, retried2, paths, _ = _robot2_at_grasps(points, solved, grasps, solver2, robot2, False)
     m_f, n_pairs = _pair_counts(ik1.weight, m2)
     return CellCounts(m_f, n_pairs, failed2, singular2, retried2, paths)
 
 
-def _robot2_at_grasps(points: np.ndarray, solved: np.ndarray, grasps: list[Grasp], solver2: Solver,
-                      robot2: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int, IKCounts | None]:
+def _robot2_at_grasps(points: np.ndarray, solved: np.ndarray, grasps: list[Grasp], solver2: Solver, robot2: Robot,
+                      keep_counts: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int, IKCounts | None]:
     """Robot 2's IK at the grasp points (C, T, S1, dim) of the C grasps where ``solved``: m2 (C, T, S1),
-    failed and singular paths (C, T), targets retried, paths tracked, and robot 2's counts at the solved
-    points (in ``solved`` order)."""
+    failed and singular paths (C, T), targets retried, paths tracked, and (if ``keep_counts``) robot 2's
+    counts at the solved points (in ``solved`` order)."""
     m2 = np.zeros(solved.shape, dtype=np.int64)
     failed = np.zeros(solved.shape[:2], dtype=np.int64)
     singular = np.zeros(solved.shape[:2], dtype=np.int64)
     if not solved.any():
         return m2, failed, singular, 0, 0, None
-    local = np.stack([to_robot2_frame(p, g.delta, g.yaw2_deg) for p, g in zip(points, grasps)])[solved]
+    cell, target = np.nonzero(solved)[:2]
+    delta, yaw = (np.array([getattr(g, f) for g in grasps])[cell] for f in ("delta", "yaw2_deg"))
+    local = to_robot2_frame(points[solved], delta, yaw)
     # beyond robot 2's rigorous reach bound there is no real solution: nothing to track
     reachable = np.linalg.norm(local, axis=1) <= robot2.reach() * (1 + 1e-9)
     result = solver2.solve(local[reachable])
-    ik2 = _scatter(ik_counts(result, robot2), reachable)
-    m2[solved] = ik2.m
-    cell, target = np.nonzero(solved)[:2]
-    np.add.at(failed, (cell, target), ik2.failed)
-    np.add.at(singular, (cell, target), ik2.singular)
-    return m2, failed, singular, int(result.retried.sum()), result.paths, ik2
+    counts = ik_counts(result, robot2)
+    m2[solved] = _spread(counts.m, reachable, 0)
+    np.add.at(failed, (cell[reachable], target[reachable]), counts.failed)
+    np.add.at(singular, (cell[reachable], target[reachable]), counts.singular)
+    return m2, failed, singular, int(result.retried.sum()), result.paths, _scatter(counts, reachable) if keep_counts else None
 
 
 def _pair_counts(weight1: np.ndarray, m2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -203,16 +210,20 @@ def _pair_counts(weight1: np.ndarray, m2: np.ndarray) -> tuple[np.ndarray, np.nd
     return (weight1 * (m2 >= 1)).sum(axis=-1), (weight1 * m2).sum(axis=-1)
 
 
+def _spread(values: np.ndarray, rows: np.ndarray, fill) -> np.ndarray:
+    """``values`` of the selected ``rows`` (a mask) in an array over every row, ``fill`` elsewhere."""
+    out = np.full((rows.size,) + values.shape[1:], fill, dtype=values.dtype)
+    out[rows] = values
+    return out
+
+
 def _scatter(counts: IKCounts, rows: np.ndarray) -> IKCounts:
     """IK counts for every row, with the rows that were not solved empty (m = 0)."""
-    def spread(values, fill):
-        out = np.full((rows.size,) + values.shape[1:], fill, dtype=values.dtype)
-        out[rows] = values
-        return out
-    return IKCounts(spread(counts.m, 0), spread(counts.n_real, 0), spread(counts.out_of_limits, 0),
-                    spread(counts.failed, 0), spread(counts.q, np.nan), spread(counts.real, False),
-                    spread(counts.weight, 0), spread(counts.max_imag, np.inf), spread(counts.singular, 0),
-                    spread(counts.retried, False))
+    return IKCounts(_spread(counts.m, rows, 0), _spread(counts.n_real, rows, 0),
+                    _spread(counts.out_of_limits, rows, 0), _spread(counts.failed, rows, 0),
+                    _spread(counts.q, rows, np.nan), _spread(counts.real, rows, False), _spread(counts.weight, rows, 0),
+                    _spread(counts.max_imag, rows, np.inf), _spread(counts.singular, rows, 0),
+                    _spread(counts.retried, rows, False))
 
 
 @dataclass
