@@ -18,7 +18,8 @@ import signal
 import socket
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -130,8 +131,9 @@ def precompute(study: StudyConfig, out: Path, workers: int | None = None, schedu
 
 def _run_local(study: StudyConfig, todo: list, store, threads: int) -> None:
     """The units in this process, two at a time given two threads or more: one unit's Python (grasp
-    points, counts) runs while the other's paths are tracked, which holds no GIL. Each is stored as
-    it finishes; its tracking runs on ``threads`` threads."""
+    points, counts) runs while the other's paths are tracked, which holds no GIL. They are stored in
+    order, as one at a time would be (a killed run leaves the first units finished); the tracking of
+    each runs on ``threads`` threads."""
     def run(kind, k, pts):
         numba.set_num_threads(threads)  # numba's thread count is per thread
         return kind, k, run_unit(study, kind, pts)
@@ -139,12 +141,11 @@ def _run_local(study: StudyConfig, todo: list, store, threads: int) -> None:
     in_flight = 2 if threads > 1 else 1
     queue = iter(todo)
     with ThreadPoolExecutor(in_flight, thread_name_prefix="coopws-unit") as pool:
-        running = {pool.submit(run, *unit) for unit in itertools.islice(queue, in_flight)}
+        # one unit more than the threads waits in the pool, for a thread whose unit ends before an earlier one's
+        running = deque(pool.submit(run, *unit) for unit in itertools.islice(queue, in_flight + 1))
         while running:
-            done, running = wait(running, return_when=FIRST_COMPLETED)
-            for finished in done:
-                store(*finished.result())
-                running |= {pool.submit(run, *unit) for unit in itertools.islice(queue, 1)}
+            store(*running.popleft().result())
+            running.extend(pool.submit(run, *unit) for unit in itertools.islice(queue, 1))
 
 
 def _resume(study: StudyConfig, directory: Path) -> tuple[list, dict]:
