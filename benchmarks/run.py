@@ -27,8 +27,8 @@ ISA_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512vl")
 
 def lane_instructions() -> str:
     """What the compiler made of PUMA IK's lane newton step: its vector arithmetic instructions by
-    register width, packed (…pd) against scalar (…sd). Compiled afresh, since numba cannot show the
-    assembly of cached code."""
+    register width, packed (…pd) against scalar (…sd). Compiled afresh (that function alone), since
+    numba cannot show the assembly of cached code."""
     import re
     import types as pytypes
     from collections import Counter
@@ -40,6 +40,7 @@ def lane_instructions() -> str:
     module = pytypes.ModuleType("lane_asm")
     exec(compile(kernel_source(ik_system(api.load_robot("puma3"))).replace("cache=True", "cache=False"), "lane_asm",
                  "exec"), module.__dict__)
+    module.param_lanes_newton.compile(module.SIGNATURES["param_lanes_newton"])
     asm = "\n".join(module.param_lanes_newton.inspect_asm().values())
     kinds = Counter()
     for op, operands in re.findall(r"^\s+(v\w+?(?:pd|sd))\s+(.*)$", asm, re.M):

@@ -26,12 +26,14 @@ vectorises across paths. The lanes and the scalar steps do the same IEEE operati
 FMA contraction: the compiler fuses packed and scalar code differently), so a path's result does
 not depend on whether it ran in a lane.
 
-The module is written once per system digest under the cache directory; numba's
-``cache=True`` stores the machine code beside it, so a second run compiles nothing.
+The module is written once per system digest under the cache directory; its functions carry no
+signature, and the loader compiles those of ``SIGNATURES`` (the rest at their first use). numba's
+``cache=True`` stores the machine code beside the module, so a second run compiles nothing.
 """
 from __future__ import annotations
 
 import importlib.util
+import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -380,8 +382,9 @@ def _homotopy_source(parts: _Parts, prefix: str, pairs: int) -> list[str]:
         functions = _dense_source(parts, prefix, full, zeros)
     out = []
     for sig, lines in functions:
-        out += ["", "", f"@numba.njit({sig + ', ' if sig else ''}cache=True, nogil=True, error_model='numpy')"] + lines
-    return out
+        out += ["", "", "@numba.njit(cache=True, nogil=True, error_model='numpy')"] + lines
+    signatures = [f"    {lines[0][4:lines[0].index('(')]!r}: {sig}," for sig, lines in functions if sig]
+    return out, signatures
 
 
 def kernel_source(system: PolynomialSystem) -> str:
@@ -393,9 +396,11 @@ def kernel_source(system: PolynomialSystem) -> str:
         "from coopws.kernel_runtime import CHORD_SIG, ENDPOINT_SIG, LANE_SIG, NEWTON_SIG, dense_factor,"
         " dense_inverse_norm, dense_solve, dense_update, max_abs, scaled, select, shifted",
     ]
-    parts = header + _homotopy_source(_param_parts(system), "param", system.pairs)
-    parts += _homotopy_source(_total_degree_parts(system), "total_degree", 0)
-    return "\n".join(parts) + "\n"
+    param, param_signatures = _homotopy_source(_param_parts(system), "param", system.pairs)
+    total_degree, total_degree_signatures = _homotopy_source(_total_degree_parts(system), "total_degree", 0)
+    # compiled for these signatures by the loader (``_compile``), the rest at their first use
+    signatures = ["", "", "SIGNATURES = {"] + param_signatures + total_degree_signatures + ["}"]
+    return "\n".join(header + param + total_degree + signatures) + "\n"
 
 
 class LaneSteps(NamedTuple):
@@ -432,22 +437,53 @@ def kernel_path(system: PolynomialSystem) -> Path:
     return cache_dir() / "kernels" / f"k_{system.digest}_{source_digest(KERNEL_MODULES)}.py"
 
 
+def _import_kernels(path: Path):
+    """The generated module at ``path``, imported (nothing in it is compiled yet)."""
+    name = f"coopws_kernels_{path.stem.removeprefix('k_')}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+def _compile(module, prefix: str) -> None:
+    """Compile (or load from numba's cache) the module's ``prefix`` functions for their signatures."""
+    for name, sig in module.SIGNATURES.items():
+        if name.startswith(prefix):
+            getattr(module, name).compile(sig)
+
+
+def compile_total_degree(path: str) -> None:
+    """The helper process of a first use: the total-degree functions into numba's cache."""
+    _compile(_import_kernels(Path(path)), "total_degree_")
+
+
 def kernels_for(system: PolynomialSystem) -> Kernels:
     """The compiled kernels of ``system``, generated and compiled on first use only.
 
-    Keyed by the system's content and the code that generates them (``KERNEL_MODULES``: codegen)."""
+    Keyed by the system's content and the code that generates them (``KERNEL_MODULES``: codegen).
+    On the first use a second process compiles the total-degree functions (the start solve's) while
+    this one compiles the parameter homotopy's: on two cores, the time of the larger half."""
     path = kernel_path(system)
     key = path.stem.removeprefix("k_")
     if key in _LOADED:
         return _LOADED[key]
     path.parent.mkdir(parents=True, exist_ok=True)
+    helper = None
     if not path.exists():  # atomic: concurrent workers never import a half-written file
         atomic_write(path, lambda tmp: tmp.write_text(kernel_source(system)))
-    name = f"coopws_kernels_{key}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
+        helper = subprocess.Popen([sys.executable, "-c", "import sys; from coopws.codegen import compile_total_degree; "
+                                   "compile_total_degree(sys.argv[1])", str(path)],
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    module = _import_kernels(path)
+    _compile(module, "param_")
+    if helper is not None:
+        try:  # whatever the helper did not finish compiles here at its first use
+            helper.wait(timeout=600)
+        except subprocess.TimeoutExpired:
+            helper.kill()
 
     def homotopy(prefix):
         lanes = None

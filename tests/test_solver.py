@@ -171,4 +171,6 @@ def test_second_run_compiles_nothing(tmp_path):
     second = json.loads(runs[1].stdout.strip().splitlines()[-1])
     assert second == [0] * len(second)
     first = json.loads(runs[0].stdout.strip().splitlines()[-1])
-    assert sum(first[8:]) > 0  # the kernels were compiled on the first run
+    assert sum(first[8:-3]) > 0  # the parameter homotopy's kernels were compiled by this process
+    # and the total-degree ones by the helper process of the first use, meanwhile: here they came from the cache
+    assert first[-3:] == [0, 0, 0]
