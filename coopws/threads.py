@@ -25,7 +25,9 @@ def over_ranges(kernel, total: int, *args, grain: int = 1) -> None:
     chunks = max(1, min(threads, total // grain))
     bounds = [(c * total // chunks, (c + 1) * total // chunks) for c in range(chunks)]
     if chunks > 1 and threads not in _POOLS:
-        _POOLS[threads] = ThreadPoolExecutor(threads - 1, thread_name_prefix="coopws")
+        # a worker per thread, not one fewer: two callers at once (a study's two units) would queue their
+        # ranges behind each other's and idle a core
+        _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="coopws")
     others = [_POOLS[threads].submit(kernel, *args, lo, hi) for lo, hi in bounds[1:]]
     kernel(*args, *bounds[0])
     for other in others:
