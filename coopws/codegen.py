@@ -27,13 +27,13 @@ FMA contraction: the compiler fuses packed and scalar code differently), so a pa
 not depend on whether it ran in a lane.
 
 The module is written once per system digest under the cache directory; its functions carry no
-signature, and the loader compiles those of ``SIGNATURES`` (the rest at their first use). numba's
+signature; the loader compiles the parameter homotopy's of ``SIGNATURES``, and the rest compile at
+their first use (or in the helper process of a first use, ``start.compiled_aside``). numba's
 ``cache=True`` stores the machine code beside the module, so a second run compiles nothing.
 """
 from __future__ import annotations
 
 import importlib.util
-import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -455,35 +455,32 @@ def _compile(module, prefix: str) -> None:
             getattr(module, name).compile(sig)
 
 
-def compile_total_degree(path: str) -> None:
-    """The helper process of a first use: the total-degree functions into numba's cache."""
-    _compile(_import_kernels(Path(path)), "total_degree_")
+def compile_homotopy(path: Path, prefix: str) -> None:
+    """The ``prefix`` functions ("param_", "total_degree_") of the module at ``path`` into numba's cache
+    (``start.compiled_aside`` runs this in a second process)."""
+    _compile(_import_kernels(Path(path)), prefix)
+
+
+def write_kernels(system: PolynomialSystem) -> Path:
+    """The path of the generated module of ``system``, written first if it is not there yet."""
+    path = kernel_path(system)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not path.exists():  # atomic: concurrent workers never import a half-written file
+        atomic_write(path, lambda tmp: tmp.write_text(kernel_source(system)))
+    return path
 
 
 def kernels_for(system: PolynomialSystem) -> Kernels:
-    """The compiled kernels of ``system``, generated and compiled on first use only.
+    """The compiled kernels of ``system``, generated and compiled on first use only: the parameter
+    homotopy's now, the total-degree homotopy's at their first use (only a start solve needs them).
 
-    Keyed by the system's content and the code that generates them (``KERNEL_MODULES``: codegen).
-    On the first use a second process compiles the total-degree functions (the start solve's) while
-    this one compiles the parameter homotopy's: on two cores, the time of the larger half."""
+    Keyed by the system's content and the code that generates them (``KERNEL_MODULES``: codegen)."""
     path = kernel_path(system)
     key = path.stem.removeprefix("k_")
     if key in _LOADED:
         return _LOADED[key]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    helper = None
-    if not path.exists():  # atomic: concurrent workers never import a half-written file
-        atomic_write(path, lambda tmp: tmp.write_text(kernel_source(system)))
-        helper = subprocess.Popen([sys.executable, "-c", "import sys; from coopws.codegen import compile_total_degree; "
-                                   "compile_total_degree(sys.argv[1])", str(path)],
-                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    module = _import_kernels(path)
+    module = _import_kernels(write_kernels(system))
     _compile(module, "param_")
-    if helper is not None:
-        try:  # whatever the helper did not finish compiles here at its first use
-            helper.wait(timeout=600)
-        except subprocess.TimeoutExpired:
-            helper.kill()
 
     def homotopy(prefix):
         lanes = None

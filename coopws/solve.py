@@ -16,7 +16,7 @@ import numpy as np
 
 from .codegen import kernel_path, kernels_for
 from .files import cache_dir
-from .start import StartSolution, random_point, start_path, start_solution
+from .start import StartSolution, compiled_aside, random_point, start_path, start_solution
 from .systems import PolynomialSystem
 from .threads import TARGET_GRAIN, over_ranges
 from .tracker import ReturnCode, TrackerOptions
@@ -143,4 +143,6 @@ def solver_for(system: PolynomialSystem, seed: int = 0) -> Solver:
     if not (kernel_path(system).exists() and start_path(system, seed).exists()):
         print(f"coopws: preparing {system.name} for its first use: generating and compiling its kernels and solving "
               f"its start system (once; cached in {cache_dir()})", file=sys.stderr, flush=True)
+        with compiled_aside(system):
+            kernels_for(system)  # the parameter homotopy's here, the start solve's aside
     return Solver(system, seed)

@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import itertools
 import json
+import subprocess
+import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from .codegen import kernels_for
+from .codegen import kernel_path, kernels_for, write_kernels
 from .files import atomic_write, cache_dir
 from .sourcedigest import source_digest
 from .systems import PolynomialSystem
@@ -130,6 +133,35 @@ def monodromy_complete(system: PolynomialSystem, p_star: np.ndarray, solutions: 
         else:
             quiet += 1
     return solutions, {"monodromy_loops": loops, "monodromy_added": added}
+
+
+# the helper process of ``compiled_aside``: it imports neither the lanes nor the parameter kernels,
+# which this process compiles meanwhile
+_COMPILE_FOR_START = ("import sys; from coopws.codegen import compile_homotopy; "
+                      "from coopws.tracker import TRACK_RANGE_SIG, track_range; "
+                      "compile_homotopy(sys.argv[1], 'total_degree_'); track_range.compile(TRACK_RANGE_SIG)")
+
+
+@contextmanager
+def compiled_aside(system: PolynomialSystem):
+    """While the body runs, a second process compiles into numba's cache what a start solve needs and
+    the parameter homotopy does not: the total-degree kernels and the scalar tracker. On two cores a
+    first use takes the time of the larger half. Only for a system whose kernels are not written yet;
+    whatever the helper has not finished compiles here at its first use."""
+    if kernel_path(system).exists():
+        yield
+        return
+    helper = subprocess.Popen([sys.executable, "-c", _COMPILE_FOR_START, str(write_kernels(system))],
+                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        yield
+    except BaseException:
+        helper.kill()
+        raise
+    try:
+        helper.wait(timeout=600)
+    except subprocess.TimeoutExpired:
+        helper.kill()
 
 
 def start_path(system: PolynomialSystem, seed: int) -> Path:

@@ -143,7 +143,7 @@ def _endpoint_code(residual, xnorm, cond, opts, info):
         info[0] = _SUCCESS
 
 
-@numba.njit(types.void(ENDPOINT_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1), **_hot)
+@numba.njit(**_hot)
 def _judge_endpoint(endpoint, x, data, opts, info, H, F):
     """The residual and 1-norm condition number of a refined endpoint, evaluated afresh there, and its code."""
     n = x.shape[0]
@@ -151,8 +151,7 @@ def _judge_endpoint(endpoint, x, data, opts, info, H, F):
     _endpoint_code(_norm(H, n), _norm(x, n), cond, opts, info)
 
 
-@numba.njit(types.void(NEWTON_TYPE, ENDPOINT_TYPE, _C1, _C1, types.float64[::1], types.float64[::1], _C1, _C1, _C1),
-           **_hot)
+@numba.njit(**_hot)
 def _refine(newton, endpoint, x, data, opts, info, H, vel, F):
     """Newton at t = 1, then the endpoint judged (``_judge_endpoint``)."""
     for _ in range(int(opts[_FINAL_ITERS])):
@@ -210,16 +209,13 @@ def _next_step(h, first, rejected, opts, bounds):
 
 # the generated functions of one homotopy (``codegen.Homotopy``)
 _HOMOTOPY = (NEWTON_TYPE, CHORD_TYPE, ENDPOINT_TYPE)
-# a worker's scratch, each its own array (views made per call would cost reference counting):
-# k1..k4, the trial point (corrected in place), the next k1, H at the endpoint, the factorisation F
-_BUFFERS = (_C1,) * 8
 
 
-@numba.njit(types.void(*_HOMOTOPY, _C1, _C1, types.float64[::1], types.float64[::1], *_BUFFERS), **_hot)
+@numba.njit(**_hot)
 def track_path(newton, chord, endpoint, x, data, opts, info, k1, k2, k3, k4, xp, k_next, H, F):
     """Track one path from t = 0 to 1 in place; ``info`` gets (code, steps, t, residual, cond).
 
-    The buffers are described at ``_BUFFERS``.
+    The buffers are described at ``_buffers``.
     """
     n = x.shape[0]
     h = opts[_INIT_STEP]
@@ -302,17 +298,23 @@ def track_path(newton, chord, endpoint, x, data, opts, info, k1, k2, k3, k4, xp,
 
 @numba.njit(**_inline)
 def _buffers(n):
-    """One worker's scratch, as listed at ``_BUFFERS``."""
+    """One worker's scratch, each its own array (views made per call would cost reference counting):
+    k1..k4, the trial point (corrected in place), the next k1, H at the endpoint, the factorisation F."""
     c = np.complex128
     return (np.empty(n, c), np.empty(n, c), np.empty(n, c), np.empty(n, c), np.empty(n, c), np.empty(n, c),
             np.empty(n, c), np.empty(factorisation_size(n), c))
 
 
-@numba.njit(
-    types.void(*_HOMOTOPY, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
-               types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64),
-    **_jit,
-)
+# the scalar tracker's entry points compile at their first call (their signatures: the arguments ``tracking``
+# passes), or in the helper process of a system's first use (``start.compiled_aside``): most runs need
+# only the lanes
+TRACK_RANGE_SIG = types.void(*_HOMOTOPY, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
+                             types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64)
+REFINE_RANGE_SIG = types.void(NEWTON_TYPE, ENDPOINT_TYPE, types.complex128[:, ::1], types.complex128[::1],
+                              types.float64[::1], types.float64[:, ::1], types.int64, types.int64)
+
+
+@numba.njit(**_jit)
 def track_range(newton, chord, endpoint, starts, data, opts, out_x, out_info, lo, hi):
     """Paths k = lo..hi-1 of k = target * S + start, over every data row (target) and start point.
 
@@ -331,11 +333,7 @@ def track_range(newton, chord, endpoint, starts, data, opts, out_x, out_info, lo
                    H, F)
 
 
-@numba.njit(
-    types.void(NEWTON_TYPE, ENDPOINT_TYPE, types.complex128[:, ::1], types.complex128[::1], types.float64[::1],
-               types.float64[:, ::1], types.int64, types.int64),
-    **_jit,
-)
+@numba.njit(**_jit)
 def refine_range(newton, endpoint, x, data, opts, out_info, lo, hi):
     """Newton-refine points x[lo..hi-1] at t = 1 with the homotopy data ``data``."""
     n = x.shape[1]
