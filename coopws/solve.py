@@ -8,6 +8,7 @@ what still fails is counted in the result, never dropped.
 from __future__ import annotations
 
 import sys
+import threading
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -136,10 +137,18 @@ class Solver:
         return SolveResult(x, codes, info[..., 3], info[..., 4], info[..., 1].astype(np.int64), retried)
 
 
+_FIRST_USE = threading.RLock()  # two threads asking for a new solver at once: one prepares it, the other waits
+
+
 @lru_cache(maxsize=None)
 def solver_for(system: PolynomialSystem, seed: int = 0) -> Solver:
     """One solver (start solve, compiled kernels) per system and seed in this process. A first use, which
     takes a while, says so on stderr (stdout stays clean for --json)."""
+    with _FIRST_USE:
+        return _prepared(system, seed)
+
+
+def _prepared(system: PolynomialSystem, seed: int) -> Solver:
     if not (kernel_path(system).exists() and start_path(system, seed).exists()):
         print(f"coopws: preparing {system.name} for its first use: generating and compiling its kernels and solving "
               f"its start system (once; cached in {cache_dir()})", file=sys.stderr, flush=True)

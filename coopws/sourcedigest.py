@@ -2,18 +2,20 @@
 
 The syntax trees are hashed without docstrings: editing prose keeps every key, editing code changes it.
 Parsing costs a quarter of a second for the package, so each module's digest is kept in the cache under
-the hash of its bytes: content-addressed, it can never be stale.
+the hash of its bytes (with the Python version and this scheme): content-addressed, it is never stale.
 """
 from __future__ import annotations
 
 import ast
 import hashlib
+import sys
 from functools import cache
 from pathlib import Path
 
 from .files import atomic_write, cache_dir
 
 PACKAGE = Path(__file__).parent
+_MEMO_SCHEME = f"ast-dump-without-docstrings 1; python {sys.version_info[0]}.{sys.version_info[1]}\0".encode()
 
 
 def _syntax_digest(source: str) -> str:
@@ -28,7 +30,8 @@ def _syntax_digest(source: str) -> str:
 
 def _module_digest(path: Path) -> str:
     raw = path.read_bytes()
-    memo = cache_dir() / "digests" / hashlib.sha256(raw).hexdigest()
+    # keyed by what the digest depends on: the bytes, this scheme and the Python whose ast.dump it is
+    memo = cache_dir() / "digests" / hashlib.sha256(_MEMO_SCHEME + raw).hexdigest()
     try:
         return memo.read_text()
     except OSError:

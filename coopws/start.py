@@ -155,13 +155,12 @@ def compiled_aside(system: PolynomialSystem):
                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         yield
-    except BaseException:
-        helper.kill()
-        raise
-    try:
         helper.wait(timeout=600)
-    except subprocess.TimeoutExpired:
+    except BaseException:  # an interrupt, or a helper past its time: nothing of it is needed
         helper.kill()
+        helper.wait()
+        if not isinstance(sys.exc_info()[1], subprocess.TimeoutExpired):
+            raise
 
 
 def start_path(system: PolynomialSystem, seed: int) -> Path:

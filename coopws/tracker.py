@@ -310,8 +310,6 @@ def _buffers(n):
 # only the lanes
 TRACK_RANGE_SIG = types.void(*_HOMOTOPY, types.complex128[:, ::1], types.complex128[:, ::1], types.float64[::1],
                              types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64)
-REFINE_RANGE_SIG = types.void(NEWTON_TYPE, ENDPOINT_TYPE, types.complex128[:, ::1], types.complex128[::1],
-                              types.float64[::1], types.float64[:, ::1], types.int64, types.int64)
 
 
 @numba.njit(**_jit)

@@ -73,6 +73,6 @@ def refine(homotopy: Homotopy, x: np.ndarray, data: np.ndarray, options: Tracker
         over_ranges(refine_lanes_range, x.shape[0], homotopy.lanes.newton, homotopy.lanes.endpoint, x, data[None, :],
                     options.as_array(), info, grain=PATH_GRAIN)
     else:
-        over_ranges(refine_range, x.shape[0], homotopy.newton, homotopy.endpoint, x, data, options.as_array(), info,
+        over_ranges(refine_range, x.shape[0], *_scalar_functions(homotopy)[::2], x, data, options.as_array(), info,
                     grain=PATH_GRAIN)
     return x, info
