@@ -1,10 +1,20 @@
-"""The install declares every template folder: setuptools warns ("Package would be ignored") about a
-folder that holds package data but is not listed in ``packages``."""
+"""The install declares every template folder and builds without setuptools warnings: setuptools
+warns ("Package would be ignored") about a folder that holds package data but is not listed in
+``packages``, and the wheel must carry every template."""
 
+import re
+import shutil
+import subprocess
+import sys
 import tomllib
+import zipfile
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+# setuptools' warnings: a *Warning class name, or the "!!" banner around its long notices
+WARNING = re.compile(r"\b[A-Z]\w*Warning\b|^\s*!!\s*$|would be ignored", re.M)
 
 
 def test_every_template_folder_is_a_declared_package_with_its_files():
@@ -21,3 +31,33 @@ def test_every_template_folder_is_a_declared_package_with_its_files():
             if file.is_file() and file.suffix != ".py":
                 globs = data.get(package, [])
                 assert any(file.match(g) for g in globs), f"{file} not in {package}'s package-data"
+
+
+@pytest.mark.slow
+def test_the_wheel_builds_without_warnings_and_ships_the_templates(tmp_path):
+    """A non-editable install renders the site too: site_templates/ goes into the wheel; and the
+    build backend's verbose output (what ``pip -v`` shows) has no setuptools warning."""
+    source = tmp_path / "src"  # a copy: building in place would leave build/ in the checkout
+    for name in ("coopws", "site_templates"):
+        shutil.copytree(ROOT / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, source / name)
+    build = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "-v", "-w", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    backend = [ln for ln in (build.stdout + build.stderr).splitlines() if "Location" not in ln]
+    warnings = [ln for ln in backend if WARNING.search(ln)]
+    assert not warnings, warnings
+    (wheel,) = tmp_path.glob("coopws-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    templates = [
+        p.relative_to(ROOT / "site_templates").as_posix()
+        for p in (ROOT / "site_templates").rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts
+    ]
+    assert len(templates) >= 10
+    missing = [t for t in templates if f"coopws/site_templates/{t}" not in names]
+    assert not missing

@@ -7,7 +7,6 @@ import re
 import shutil
 import subprocess
 import sys
-import zipfile
 from html import unescape
 from html.parser import HTMLParser
 from pathlib import Path
@@ -727,29 +726,3 @@ def test_every_lambda_slider_plots_the_stored_omega_and_the_formula(site, browse
     assert checked == 4 * sum(
         2 * t["wf"]["segment"].nunique() * t["wf"]["robot2"].nunique() for t in tables.values()
     )
-
-
-@pytest.mark.slow
-def test_wheel_ships_the_templates(tmp_path):
-    """A non-editable install renders the site too: site_templates/ goes into the wheel."""
-    root = Path(__file__).resolve().parent.parent
-    source = tmp_path / "src"  # a copy: building in place would leave build/ in the checkout
-    for name in ("coopws", "site_templates"):
-        shutil.copytree(root / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
-    for name in ("pyproject.toml", "README.md"):
-        shutil.copy(root / name, source / name)
-    subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "-q", "-w", str(tmp_path)],
-        check=True,
-        capture_output=True,
-    )
-    (wheel,) = tmp_path.glob("coopws-*.whl")
-    names = set(zipfile.ZipFile(wheel).namelist())
-    templates = [
-        p.relative_to(root / "site_templates").as_posix()
-        for p in (root / "site_templates").rglob("*")
-        if p.is_file() and "__pycache__" not in p.parts
-    ]
-    assert len(templates) >= 10
-    missing = [t for t in templates if f"coopws/site_templates/{t}" not in names]
-    assert not missing
