@@ -171,7 +171,28 @@ def test_pages_exist(site):
     } <= names
     assert "planar2-helpers.html" not in names  # one helper: nothing to compare
     assert (site["out"] / "assets" / "plotly.min.js").stat().st_size > 1_000_000
-    assert len(list((site["out"] / "assets").glob("plotly*.js"))) == 1
+    # the full bundle and the 2D one (pages whose figures drawn on scrolling are all 2D)
+    assert {p.name for p in (site["out"] / "assets").glob("plotly*.js")} == {
+        "plotly.min.js",
+        "plotly-cartesian.min.js",
+    }
+
+
+def test_the_2d_bundle_is_the_full_bundles_version_and_drawn_where_it_can(site):
+    """site_templates/plotly-cartesian.min.js (npm's plotly.js-cartesian-dist-min) is the plotly.js
+    of the installed plotly package: a plotly upgrade that moves plotly.js needs it replaced."""
+    from plotly.offline import get_plotlyjs_version
+
+    head = (site["out"] / "assets" / "plotly-cartesian.min.js").read_text(encoding="utf-8")[:200]
+    assert f"plotly.js (cartesian - minified) v{get_plotlyjs_version()}" in head
+    out = site["out"]
+    for name, bundle in (
+        ("puma-maps.html", "plotly-cartesian.min.js"),  # its 3D figures are drawn on a click
+        ("planar2-omega.html", "plotly-cartesian.min.js"),
+        ("robot-puma3.html", "plotly.min.js"),  # a 3D figure drawn on scrolling
+        ("reach-ur5-pose.html", "plotly.min.js"),
+    ):
+        assert f'<script src="assets/{bundle}"' in (out / name).read_text(encoding="utf-8"), name
 
 
 def test_every_internal_link_and_asset_resolves(site):
@@ -422,11 +443,14 @@ RENDERED = """() => Array.from(document.querySelectorAll('.plotly-graph-div')).m
 
 
 def _scroll_through(page) -> None:
-    """Scroll to each plot in turn until it is drawn, as a reader would."""
+    """Scroll to each plot in turn until it is drawn, as a reader would, clicking each 3D
+    figure's static preview to draw its scene."""
     for fid in page.evaluate(
         "() => Array.from(document.querySelectorAll('.plotly-graph-div')).map(d => d.id)"
     ):
         page.eval_on_selector(f"#{fid}", "d => d.scrollIntoView({block: 'center'})")
+        if page.query_selector(f"#{fid} .plot-preview"):
+            page.click(f"#{fid} .plot-preview")
         page.wait_for_function(
             f"() => document.getElementById('{fid}').querySelector('.main-svg')", timeout=30000
         )
@@ -444,11 +468,41 @@ def test_plots_below_the_fold_are_drawn_when_scrolled_to(site, browser):
     )
     at_load = page.evaluate(drawn)
     assert at_load[0] and not at_load[-1] and sum(at_load) < len(at_load), at_load
-    last = page.evaluate(
-        "() => Array.from(document.querySelectorAll('.plotly-graph-div')).pop().id"
+    last = page.evaluate(  # the last plot drawn on scrolling (not a 3D figure's preview)
+        "() => Array.from(document.querySelectorAll('.plotly-graph-div:not([data-preview])'))"
+        ".pop().id"
     )
     page.eval_on_selector(f"#{last}", "d => d.scrollIntoView()")
     page.wait_for_function(f"() => document.getElementById('{last}').querySelector('.main-svg')")
+    assert errors == [] and outside == []
+    page.close()
+
+
+@pytest.mark.browser
+def test_a_3d_figure_shows_its_preview_and_draws_its_scene_on_a_click(site, browser):
+    """The maps page's 3D figures (the slices in one scene, the samples) show a static picture
+    made at build time, with no WebGL, until clicked; a click draws the interactive scene."""
+    out = site["out"]
+    page, errors, outside = _open(browser, out / "puma-maps.html", out)
+    ids = page.evaluate(
+        "() => Array.from(document.querySelectorAll('.plotly-graph-div[data-preview]'))"
+        ".map(d => d.id)"
+    )
+    assert {"puma-slices3d-w1", "puma-samples"} <= set(ids), ids
+    for fid in ids:
+        png = out / "data" / f"{fid}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        page.eval_on_selector(f"#{fid}", "d => d.scrollIntoView({block: 'center'})")
+        page.wait_for_function(
+            f"() => (i => i.complete && i.naturalWidth > 0)("
+            f"document.querySelector('#{fid} .plot-preview img'))"
+        )
+        assert page.evaluate(f"() => document.querySelectorAll('#{fid} canvas').length") == 0
+    fid = ids[0]
+    page.click(f"#{fid} .plot-preview")
+    page.wait_for_function(f"() => document.querySelector('#{fid} .main-svg')")
+    page.wait_for_function(f"() => document.querySelectorAll('#{fid} canvas').length > 0")
+    assert page.evaluate(f"() => document.querySelector('#{fid} .plot-preview')") is None
     assert errors == [] and outside == []
     page.close()
 

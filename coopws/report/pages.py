@@ -92,6 +92,7 @@ def maps_page(b, s: Dataset) -> Page:
                 F.slices_3d(w1, "m1", f"m1 on the slices {', '.join(w1)} (Fig. 4)"),
                 _columns(pd.concat(w1.values())),
                 height=560,
+                preview=True,
             )
         )
     if items:
@@ -106,20 +107,15 @@ def maps_page(b, s: Dataset) -> Page:
         page.sections.append(_cell_section(b, s, maps, planes, cell))
     samples = s.tables["samples"]
     fig = F.samples_scatter(samples, s.robot1, "The first Monte Carlo samples, coloured by m1")
-    page.sections.append(
-        Section(
-            "Samples",
-            [
-                b.figure(
-                    f"{s.name}-samples",
-                    fig,
-                    samples.iloc[:3000],
-                    height=560,
-                    caption="The first 3000 samples (the full table is on the method page).",
-                )
-            ],
-        )
+    shown = b.figure(
+        f"{s.name}-samples",
+        fig,
+        samples.iloc[:3000],
+        height=560,
+        preview=True,
+        caption="The first 3000 samples (the full table is on the method page).",
     )
+    page.sections.append(Section("Samples", [shown]))
     return page
 
 
@@ -167,6 +163,7 @@ def _cell_section(b, s: Dataset, maps: pd.DataFrame, planes: list[str], cell) ->
                 ),
                 _columns(pd.concat(frames.values())),
                 height=560,
+                preview=True,
             )
         )
     return Section(f"Fault-tolerant workspace Wf at {label}", items, grid=True)

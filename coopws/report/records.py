@@ -37,6 +37,7 @@ class Figure:
     omega: str | None = None  # the λ slider's data (JSON), for Ω maps
     lam0: float = 0.0
     kind: str = "figure"
+    traces: tuple = ()  # the trace types drawn as the page is scrolled (not a preview's)
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,7 @@ class Page:
     title: str
     sections: list[Section] = field(default_factory=list)
     note: str = ""  # shown under the title: why the page is heavy, when it is
+    plotly: str = "plotly.min.js"  # the bundle it loads (site.bundle: the 2D one where it does)
 
 
 def slug(text: str) -> str:

@@ -25,6 +25,7 @@ from ..study.dataset import Dataset, load_dataset
 from . import pages as site_pages
 from .collision_pages import collisions_page, has_collisions
 from .pose_study_pages import PoseStudy, is_pose_study, load_pose_study, nav_links, pose_pages
+from .preview import preview_png, previewable
 from .reach_pages import ReachMap, is_reach_map, load_reach_map, reach_page
 from .records import Figure, Link, Table, slug
 
@@ -32,27 +33,63 @@ from .records import Figure, Link, Table, slug
 TEMPLATES = Path(str(importlib.resources.files("coopws.site_templates")))
 ASSETS = ("style.css", "plots.js", "lambda.js")
 MARKER = ".coopws-site"
+# plotly.js's 2D partial bundle, of the same version as the python package's full one
+# (npm plotly.js-cartesian-dist-min; tests/test_site.py checks the version), and what it draws
+CARTESIAN = "plotly-cartesian.min.js"
+CARTESIAN_TRACES = {
+    "bar",
+    "box",
+    "contour",
+    "heatmap",
+    "histogram",
+    "histogram2d",
+    "histogram2dcontour",
+    "image",
+    "pie",
+    "scatter",
+    "scatterternary",
+    "violin",
+}
 PLOT_CONFIG = {
     "displaylogo": False,
     "responsive": True,
     "modeBarButtonsToRemove": ["sendDataToCloud"],
 }
+PREVIEW_WIDTH = 700  # px of a 3D figure's static preview (about a grid column at 1400 px)
 # a page above this many bytes of HTML says so at its top, with its figure count
 PAGE_LIMIT = 3_000_000
 
 
-def plot_html(fid: str, fig, height: int) -> Markup:
+def plot_html(fid: str, fig, height: int, preview: str | None = None) -> Markup:
     """The figure's empty div and its spec (data, layout, config) as JSON beside it: assets/plots.js
     draws it when it is scrolled near, so a page with many plots opens at the cost of its first
-    screen. numpy arrays in ``fig`` are stored as plotly's base64 typed arrays, not number lists."""
+    screen. numpy arrays in ``fig`` are stored as plotly's base64 typed arrays, not number lists.
+    With ``preview`` (a PNG's relative path) the div shows that picture and the figure is drawn
+    when the picture is clicked (a 3D scene: seconds of software WebGL each)."""
     spec = json.loads(fig.to_json())  # plotly's encoder: numpy arrays become {dtype, bdata, shape}
     spec["config"] = PLOT_CONFIG
     text = json.dumps(spec, separators=(",", ":"), ensure_ascii=False).replace("</", "<\\/")
-    return Markup(
-        f'<div id="{fid}" class="plotly-graph-div" data-plot style="height:{height}px; '
-        f'width:100%;"></div>\n<script type="application/json" class="plot-spec" '
-        f'data-fig="{fid}">{text}</script>'
+    inner = (
+        f'<button type="button" class="plot-preview" title="Draw the interactive 3D view">'
+        f'<img src="{preview}" alt="Static preview of the 3D figure {fid}" loading="lazy">'
+        "<span>Static preview (drawn at build time): click to draw the interactive 3D view"
+        "</span></button>"
+        if preview
+        else ""
     )
+    return Markup(
+        f'<div id="{fid}" class="plotly-graph-div" data-plot{" data-preview" if preview else ""}'
+        f' style="height:{height}px; width:100%;">{inner}</div>\n<script type="application/json"'
+        f' class="plot-spec" data-fig="{fid}">{text}</script>'
+    )
+
+
+def bundle(page) -> str:
+    """The plotly.js bundle ``page`` loads: the 2D one (a third of the full bundle's bytes and
+    start-up time) when every figure drawn on scrolling is 2D; a 3D figure drawn on a click then
+    loads the full bundle (assets/plots.js)."""
+    types = {t for sec in page.sections for item in sec.items for t in getattr(item, "traces", ())}
+    return CARTESIAN if types <= CARTESIAN_TRACES else "plotly.min.js"
 
 
 def find_datasets(paths: list[Path]) -> list[Path]:
@@ -164,10 +201,23 @@ class Builder:
 
     # each figure: its div, plus its data written as CSV and parquet beside it
     def figure(
-        self, fid: str, fig, data: pd.DataFrame, caption: str = "", height: int = 480
+        self,
+        fid: str,
+        fig,
+        data: pd.DataFrame,
+        caption: str = "",
+        height: int = 480,
+        preview: bool = False,
     ) -> Figure:
-        """A Figure of plotly ``fig`` as div ``fid`` (pages load plotly.js), its data written."""
-        return Figure(fid, plot_html(fid, fig, height), caption, self.write_data(fid, data))
+        """A Figure of plotly ``fig`` as div ``fid`` (pages load plotly.js), its data written.
+        ``preview``: a 3D figure is shown as a picture (data/``fid``.png) until it is clicked."""
+        links = self.write_data(fid, data)
+        png = None
+        if preview and previewable(fig):
+            png = f"data/{fid}.png"
+            (self.out / png).write_bytes(preview_png(fig, PREVIEW_WIDTH, height - 40))
+        traces = () if png else tuple(sorted({tr.type for tr in fig.data}))
+        return Figure(fid, plot_html(fid, fig, height, png), caption, links, traces=traces)
 
     def write_data(self, fid: str, data: pd.DataFrame) -> list[Link]:
         """Write ``data`` to data/``fid``.csv and .parquet; the two download links."""
@@ -217,6 +267,7 @@ class Builder:
         pages += [reach_page(self, rm) for rm in self.maps]
         nav = self.nav(robots)
         for page in pages:
+            page.plotly = bundle(page)
             html = self.env.get_template("page.html").render(page=page, nav=nav)
             if len(html.encode()) > PAGE_LIMIT:  # heavy: the page says so, and why
                 page.note = heavy_note(page, len(html.encode()))
@@ -231,7 +282,7 @@ class Builder:
             Path(plotly.__file__).parent / "package_data" / "plotly.min.js",
             self.out / "assets" / "plotly.min.js",
         )
-        for name in ASSETS:
+        for name in (*ASSETS, CARTESIAN):
             shutil.copyfile(TEMPLATES / name, self.out / "assets" / name)
 
     def nav(self, robots) -> list[Link]:
