@@ -780,3 +780,38 @@ def test_every_lambda_slider_plots_the_stored_omega_and_the_formula(site, browse
     assert checked == 4 * sum(
         2 * t["wf"]["segment"].nunique() * t["wf"]["robot2"].nunique() for t in tables.values()
     )
+
+
+def test_a_preview_draws_the_surfaces_and_markers_in_their_colours():
+    """preview_png: a plane of count 1 (red on its scale) fills the image's centre, a marker over
+    it shows in its own colour, and figures with traces it cannot draw get no preview."""
+    import io
+
+    import plotly.graph_objects as go
+    from PIL import Image
+
+    from coopws.report.preview import preview_png, previewable
+
+    g = np.linspace(-1.0, 1.0, 5)
+    X, Y = np.meshgrid(g, g)
+    scale = [[0, "#ffffff"], [0.5, "#ffffff"], [0.5, "#ff0000"], [1, "#ff0000"]]
+    plane = go.Surface(
+        x=X, y=Y, z=0 * X, surfacecolor=0 * X + 1, cmin=-0.5, cmax=1.5, colorscale=scale
+    )
+    fig = go.Figure(
+        [
+            plane,
+            go.Scatter3d(
+                x=[0.5], y=[-0.5], z=[0.0], mode="markers", marker=dict(size=20, color="#0000ff")
+            ),
+        ]
+    )
+    png = preview_png(fig, 200, 160)
+    assert png == preview_png(fig, 200, 160)  # the same bytes every build
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    assert image.size == (200, 160)
+    colours = {image.getpixel((x, y)) for x in range(0, 200, 4) for y in range(0, 160, 4)}
+    assert image.getpixel((100, 80)) == (255, 0, 0) and (255, 255, 255) in colours
+    assert any(b > 200 and r < 60 for r, _, b in colours)  # the marker
+    assert previewable(fig) and not previewable(go.Figure([go.Mesh3d(x=[0], y=[0], z=[0])]))
+    assert not previewable(go.Figure())

@@ -17,7 +17,7 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 import pandas as pd
-from markupsafe import Markup
+from markupsafe import Markup, escape
 
 from .. import __version__
 from ..errors import InputError
@@ -69,9 +69,11 @@ def plot_html(fid: str, fig, height: int, preview: str | None = None) -> Markup:
     spec = json.loads(fig.to_json())  # plotly's encoder: numpy arrays become {dtype, bdata, shape}
     spec["config"] = PLOT_CONFIG
     text = json.dumps(spec, separators=(",", ":"), ensure_ascii=False).replace("</", "<\\/")
+    title = escape(fig.layout.title.text or fid)
     inner = (
         f'<button type="button" class="plot-preview" title="Draw the interactive 3D view">'
-        f'<img src="{preview}" alt="Static preview of the 3D figure {fid}" loading="lazy">'
+        f"<strong>{title}</strong>"
+        f'<img src="{preview}" alt="Static preview of the 3D figure: {title}" loading="lazy">'
         "<span>Static preview (drawn at build time): click to draw the interactive 3D view"
         "</span></button>"
         if preview
