@@ -815,3 +815,4 @@ def test_a_preview_draws_the_surfaces_and_markers_in_their_colours():
     assert any(b > 200 and r < 60 for r, _, b in colours)  # the marker
     assert previewable(fig) and not previewable(go.Figure([go.Mesh3d(x=[0], y=[0], z=[0])]))
     assert not previewable(go.Figure())
+    assert not previewable(go.Figure([go.Scatter3d(x=[0, 1], y=[0, 1], z=[0, 1], mode="lines")]))

@@ -15,12 +15,14 @@ EYE = np.array([1.25, 1.25, 1.25])  # plotly's default scene camera; the box is 
 SUPERSAMPLE = 2  # drawn at twice the size, then reduced: smooth edges without anti-aliasing
 BOX = "#c9ced8"  # the scene box's edges
 LABEL = "#5b6577"  # the axis names
-TYPES = ("surface", "scatter3d")  # what the preview draws; a figure with other traces has none
 
 
 def previewable(fig) -> bool:
-    """Whether every trace of ``fig`` is one the preview draws (and there is one)."""
-    return bool(fig.data) and all(tr.type in TYPES for tr in fig.data)
+    """Whether ``fig`` has traces and the preview draws each: surfaces and 3D markers (no lines)."""
+    return bool(fig.data) and all(
+        tr.type == "surface" or (tr.type == "scatter3d" and (tr.mode or "markers") == "markers")
+        for tr in fig.data
+    )
 
 
 def _rgb(colour) -> tuple[int, int, int]:
@@ -85,9 +87,9 @@ def _surface_quads(trace) -> list[tuple[np.ndarray, tuple]]:
     return list(zip(corners[keep], colours))
 
 
-def _primitives(fig) -> tuple[list, list, list]:
-    """The figure's quads (corners, colour), markers (point, colour, radius) and polylines."""
-    quads, markers, lines = [], [], []
+def _primitives(fig) -> tuple[list, list]:
+    """The figure's quads (corners, colour) and markers (point, colour, radius)."""
+    quads, markers = [], []
     for tr in fig.data:
         if tr.visible is False:
             continue
@@ -95,20 +97,16 @@ def _primitives(fig) -> tuple[list, list, list]:
             quads += _surface_quads(tr)
             continue
         pts = np.stack([np.asarray(getattr(tr, a), dtype=float) for a in "xyz"], axis=1)
-        mode = tr.mode or "markers"
-        if "lines" in mode:
-            lines.append((pts, _rgb(tr.line.color), (tr.line.width or 2)))
-        if "markers" in mode:
-            colour, size = _rgb(tr.marker.color), (tr.marker.size or 6)
-            markers += [(p, colour, size / 2) for p in pts if np.isfinite(p).all()]
-    return quads, markers, lines
+        colour, size = _rgb(tr.marker.color), (tr.marker.size or 6)
+        markers += [(p, colour, size / 2) for p in pts if np.isfinite(p).all()]
+    return quads, markers
 
 
 def preview_png(fig, width: int, height: int) -> bytes:
-    """The PNG of ``fig``'s surfaces, markers and lines (far to near) inside its scene box."""
-    quads, markers, lines = _primitives(fig)
-    everything = [q for q, _ in quads] + [m[0][None] for m in markers] + [ln[0] for ln in lines]
-    points = np.vstack([np.reshape(p, (-1, 3)) for p in everything])
+    """The PNG of ``fig``'s surfaces and markers (far to near) inside its scene box."""
+    quads, markers = _primitives(fig)
+    parts = [q for q, _ in quads] + [m[0][None] for m in markers]
+    points = np.vstack(parts) if parts else np.zeros((1, 3))
     aspect = fig.layout.scene.aspectmode or "auto"
     s = SUPERSAMPLE
     cam = _Camera(points, "data" if aspect == "data" else "cube", (width * s, height * s))
@@ -135,13 +133,9 @@ def preview_png(fig, width: int, height: int) -> bytes:
         else:
             (x, y), r = mark_xy[k], markers[k][2] * s
             draw.ellipse([x - r, y - r, x + r, y + r], fill=markers[k][1])
-    for pts, colour, width_px in lines:
-        xy, _ = cam.pixels(pts)
-        draw.line([tuple(p) for p in xy], fill=colour, width=int(width_px * s))
     font = ImageFont.load_default(size=13 * s)
-    for axis, j in zip(
-        "xyz", (4, 2, 1)
-    ):  # each axis named at the far end of its edge from corner 0
+    # each axis named just past the far end of its edge from corner 0
+    for axis, j in zip("xyz", (4, 2, 1)):
         (x, y) = box[0] + 1.08 * (box[j] - box[0])
         draw.text((x, y), axis, fill=LABEL, font=font, anchor="mm")
     image = image.resize((width, height), Image.LANCZOS)
