@@ -40,6 +40,8 @@ _URDF_KEYS = {
     "joints",
     "tip",
     "tip_point",
+    "tip_rpy_deg",
+    "task",
     "hold",
     "limits",
     "source",

@@ -149,10 +149,10 @@ def packaged_file(package: str, rel: str, filename: str) -> Path:
 
 # size: one pass over a URDF sub-chain's fields in file order, each checked where read
 def urdf_subchain(data: dict, filename: str, folder: Path, name: str, source: str) -> Robot:
-    """The arm a robot TOML cuts from a URDF: 2 (planar) or 3 named joints on the path from the
-    root to ``tip``, the other joints on it held at their ``hold`` values (0 unless given),
-    optional ``limits`` (degrees) and ``tip_point`` (metres, in the tip's frame); InputError
-    naming ``filename`` and the field."""
+    """The arm a robot TOML cuts from a URDF: 2 (planar), 3 or (``task = "pose"``) 6 named joints
+    on the path from the root to ``tip``, the other joints on it held at their ``hold`` values (0
+    unless given), optional ``limits`` (degrees), ``tip_point`` (metres, in the tip's frame) and a
+    pose arm's ``tip_rpy_deg``; InputError naming ``filename`` and the field."""
     path = _urdf_path(data, filename, folder)
     urdf = _read_urdf(path)
     tree = _Tree(urdf, f"{filename}: urdf")
@@ -161,9 +161,17 @@ def urdf_subchain(data: dict, filename: str, folder: Path, name: str, source: st
         raise InputError(
             f"{filename}: joints", names, "must be a list of the URDF's joint names, base to tip"
         )
-    if len(names) not in (2, 3) or len(set(names)) != len(names):
+    task = data.get("task", "position")
+    if task not in ("position", "pose"):
+        raise InputError(f"{filename}: task", task, "must be 'position' or 'pose'")
+    counts = (6,) if task == "pose" else (2, 3)
+    if len(names) not in counts or len(set(names)) != len(names):
         raise InputError(
-            f"{filename}: joints", names, "must name 2 (planar) or 3 (spatial) distinct joints"
+            f"{filename}: joints",
+            names,
+            "a pose arm needs exactly 6 distinct study joints"
+            if task == "pose"
+            else "must name 2 (planar) or 3 (spatial) distinct joints",
         )
     tip = data.get("tip")
     if not isinstance(tip, str) or tip not in tree.links:
@@ -219,12 +227,13 @@ def urdf_subchain(data: dict, filename: str, folder: Path, name: str, source: st
             )
         units.check_range(float(v[0]), float(v[1]), f"{filename}: limits.{j}")
     tip_point = vector(data.get("tip_point", [0.0, 0.0, 0.0]), f"{filename}: tip_point")
+    tool = _tool_rotation(data, task, filename)
     robot = _chain_from_path(
         path_joints,
         names,
         hold,
         limits,
-        tip_point,
+        (tip_point, tool),
         name,
         source,
         f"URDF {path.name}",
@@ -233,7 +242,26 @@ def urdf_subchain(data: dict, filename: str, folder: Path, name: str, source: st
     )
     package = data.get("urdf_package", "")
     visual = Visual(data["urdf"] if package else str(path.resolve()), package, tuple(names))
-    return with_declared_segments(replace(robot, visual=visual), data, filename)
+    return with_declared_segments(replace(robot, visual=visual, task=task), data, filename)
+
+
+def _tool_rotation(data: dict, task: str, filename: str) -> np.ndarray | None:
+    """A pose arm's tool orientation in the tip link's frame from ``tip_rpy_deg`` (URDF's fixed
+    axes: Rz(yaw)·Ry(pitch)·Rx(roll), degrees) as a 4x4; None for a position arm, which has none."""
+    if "tip_rpy_deg" not in data:
+        return np.eye(4) if task == "pose" else None
+    if task != "pose":
+        raise InputError(
+            f"{filename}: tip_rpy_deg", data["tip_rpy_deg"], "needs task = 'pose' (an orientation)"
+        )
+    roll, pitch, yaw = (
+        math.radians(v) for v in vector(data["tip_rpy_deg"], f"{filename}: tip_rpy_deg")
+    )
+    return (
+        rotation_about((0.0, 0.0, 1.0), yaw)
+        @ rotation_about((0.0, 1.0, 0.0), pitch)
+        @ rotation_about((1.0, 0.0, 0.0), roll)
+    )
 
 
 def urdf_robot(path: Path) -> Robot:
@@ -276,7 +304,7 @@ def urdf_robot(path: Path) -> Robot:
         ordered,
         {},
         {},
-        (0.0, 0.0, 0.0),
+        ((0.0, 0.0, 0.0), None),
         urdf.robot.name or path.stem,
         "",
         f"URDF {path.name}",
@@ -302,11 +330,13 @@ def _motion(joint, value: float) -> np.ndarray:
 
 # size: the chain built link by link, each link's checks beside it
 def _chain_from_path(
-    path_joints, names, hold, limits, tip_point, name, source, kind, planar, where
+    path_joints, names, hold, limits, tip, name, source, kind, planar, where
 ) -> Robot:
     """Fold the root-to-tip joints into a chain: base joints into ``base``, held and fixed joints
     after a study joint into its body (their origins are vertices), the tip link's frame into
-    ``tip_point``."""
+    ``tip_point``. ``tip`` is (tip_point, tool): a pose arm's tool (a 4x4 rotation in the tip
+    link's frame) makes the tool frame the chain's last frame, so ``tip_point`` becomes 0."""
+    tip_point, tool = tip
     base, carry, bodies, study, held = np.eye(4), np.eye(4), [], [], []
     for joint in path_joints:
         origin = np.asarray(joint.origin if joint.origin is not None else np.eye(4), dtype=float)
@@ -327,6 +357,9 @@ def _chain_from_path(
         else:
             bodies[-1].append(carry @ origin)
             carry = _motion(joint, value)
+    if tool is not None:
+        bodies[-1].append(carry @ translation(*tip_point) @ tool)
+        carry, tip_point = np.eye(4), (0.0, 0.0, 0.0)
     joints = []
     for joint, after in zip(study, bodies):
         axis = unit_axis(
