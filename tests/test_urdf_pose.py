@@ -75,8 +75,10 @@ def residuals(found: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """(N,) max of the position error (m) and the rotation angle of Tᵀ·target (rad)."""
     position = np.linalg.norm(found[:, :3, 3] - targets[:, :3, 3], axis=1)
     relative = np.einsum("nji,njk->nik", found[:, :3, :3], targets[:, :3, :3])
-    cos = np.clip((np.trace(relative, axis1=1, axis2=2) - 1) / 2, -1, 1)
-    return np.maximum(position, np.arccos(cos))
+    cos = (np.trace(relative, axis1=1, axis2=2) - 1) / 2
+    skew = relative - np.swapaxes(relative, 1, 2)
+    sin = np.linalg.norm(skew[:, [2, 0, 1], [1, 2, 0]], axis=1) / 2  # arccos loses digits near 0
+    return np.maximum(position, np.arctan2(sin, cos))
 
 
 def nearest_gap(found: np.ndarray, q: np.ndarray) -> float:
