@@ -105,3 +105,14 @@ def pose_errors(frames: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.n
         / 2.0
     )
     return position, np.arctan2(sine, cosine)
+
+
+def quaternions_from_cube(u) -> np.ndarray:
+    """(N, 4) unit quaternions (qw, qx, qy, qz) from points u (N, 3) of [0, 1)^3 by Shoemake's map
+    ("Uniform random rotations", Graphics Gems III, 1992), which carries the uniform measure of the
+    cube to the Haar measure of SO(3): so a low-discrepancy u (scrambled Sobol) gives uniform
+    orientations with that sequence's lower variance."""
+    u = np.asarray(u, dtype=float)
+    a, b = np.sqrt(1.0 - u[:, 0]), np.sqrt(u[:, 0])
+    turn2, turn3 = 2.0 * np.pi * u[:, 1], 2.0 * np.pi * u[:, 2]
+    return np.stack([b * np.cos(turn3), a * np.sin(turn2), a * np.cos(turn2), b * np.sin(turn3)], 1)

@@ -3,8 +3,9 @@
 A pose arm (robot 1) whose joint fails is held by a pose arm (robot 2, a list compares helpers)
 clamping the socket of ``model.socket`` on the failed joint's segment. The study's grid is the
 position studies' (ψ, δ, a, segment) with the socket roll φ (``roll_deg``) beside it; its samples
-are poses, position uniform in robot 1's box and orientation uniform in SO(3) (README, "Pose fault
-tolerance studies"). Keys are checked with the position configs' helpers (``study.config``).
+are poses, position uniform in robot 1's box and orientation uniform in SO(3), by Monte Carlo or
+scrambled Sobol replicates (``sampler``, ``replicates``: README, "Pose fault tolerance studies").
+Keys are checked with the position configs' helpers (``study.config``).
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from .config import _KEYS as POSITION_KEYS
 from .config import StudyConfig, _distinct, _num, read_study
 
 KIND = "pose-failure"
-# a position study's keys less its sampler choice and maps, plus this kind's
-_KEYS = (POSITION_KEYS - {"sampler", "replicates", "maps"}) | {"kind", "roll_deg"}
+# a position study's keys (its sampler choice too) less its maps, plus this kind's
+_KEYS = (POSITION_KEYS - {"maps"}) | {"kind", "roll_deg"}
 DATA_MODULES = ("study.pose_study",)  # and its imports: the numerics a pose study's values need
 
 
@@ -42,7 +43,9 @@ class PoseStudyConfig:
     def content(self) -> dict:
         """Everything that determines the dataset: the shared keys, the rolls, this kind's code."""
         data = self.base.content()
-        for key in ("sampler", "replicates", "map_resolution", "slices", "map_cells"):
+        # Monte Carlo keeps the digest it had before a pose study could choose its sampler
+        drop = ("sampler", "replicates") if self.base.sampler == "mc" else ()
+        for key in (*drop, "map_resolution", "slices", "map_cells"):
             data.pop(key)
         data["kind"] = KIND
         data["roll_deg"] = list(self.roll_deg)

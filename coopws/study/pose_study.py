@@ -1,9 +1,11 @@
 """Pose fault-tolerance studies: |W1|, |W∩|(δ), |Wf|(δ, a, φ) in R³ × SO(3) and Ω_λ (README, "Pose
 fault tolerance studies").
 
-Samples: N poses, position uniform in robot 1's box S and orientation uniform in SO(3) (scipy's
-``Rotation.random`` from a seeded generator); every measure is |S| · mean over them (the Haar
-probability measure on SO(3), so m³), its SE |S| · std/√N. The same samples serve every cell and
+Samples: N poses, position uniform in robot 1's box S and orientation uniform in SO(3): Monte Carlo
+(scipy's ``Rotation.random`` from a seeded generator) or R scrambled 6-D Sobol replicates mapped to
+SO(3) by Shoemake's map (``model.poses.quaternions_from_cube``); every measure is |S| · mean over
+them (the Haar probability measure on SO(3), so m³), its SE |S| · std/√N (Sobol: the spread of the
+R replicate means, as for positions). The same samples serve every cell and
 helper, so the statistics of the position studies apply unchanged: ``study.tables`` builds the
 wcap, wf, omega and optimum tables, once per roll φ.
 
@@ -32,7 +34,7 @@ from ..counts.multiplicity import pose_counts
 from ..counts.posefailure import pose_decomposed
 from ..files import atomic_write
 from ..model.placement import frames_to_local, pose_matrix
-from ..model.poses import POSE_COLUMNS, poses_from, rotation_matrices
+from ..model.poses import POSE_COLUMNS, poses_from, quaternions_from_cube, rotation_matrices
 from ..model.robots import robot_to_dict
 from ..numerics.solve import solver_for
 from ..numerics.systems import pose_system
@@ -50,15 +52,25 @@ ASSUMPTIONS = (
 )
 
 
-def sample_poses(config: PoseStudyConfig) -> np.ndarray:
-    """(N, 7) pose rows: position uniform in the box, orientation uniform in SO(3)."""
-    from scipy.spatial.transform import Rotation
-
-    rng = np.random.default_rng([config.seed, 0x9053])
+def sample_poses(config: PoseStudyConfig) -> tuple[np.ndarray, np.ndarray | None]:
+    """(N, 7) pose rows, position uniform in the box and orientation uniform in SO(3), and their
+    Sobol replicate labels (N,) (None for Monte Carlo). Sobol: R scrambled 6-D sequences, the last
+    three coordinates mapped to SO(3) by Shoemake's measure-preserving map."""
     lo, hi = np.array(config.box).T
-    positions = lo + rng.random((config.samples, 3)) * (hi - lo)
-    quat = Rotation.random(config.samples, random_state=rng).as_quat()
-    return np.hstack([positions, quat[:, [3, 0, 1, 2]]])
+    if config.sampler == "mc":
+        from scipy.spatial.transform import Rotation
+
+        rng = np.random.default_rng([config.seed, 0x9053])
+        positions = lo + rng.random((config.samples, 3)) * (hi - lo)
+        quat = Rotation.random(config.samples, random_state=rng).as_quat()
+        return np.hstack([positions, quat[:, [3, 0, 1, 2]]]), None
+    from scipy.stats import qmc
+
+    per = config.samples // config.replicates
+    rngs = np.random.default_rng([config.seed, 0x9053, 0x50B]).spawn(config.replicates)
+    u = np.vstack([qmc.Sobol(6, scramble=True, seed=rng).random(per) for rng in rngs])
+    rows = np.hstack([lo + u[:, :3] * (hi - lo), quaternions_from_cube(u[:, 3:])])
+    return rows, np.repeat(np.arange(config.replicates), per)
 
 
 def _frames(rows: np.ndarray) -> np.ndarray:
@@ -144,7 +156,7 @@ def pose_study(
         return directory
     began = time.perf_counter()
     dask = connect(scheduler, workers) if scheduler is not None else None
-    rows = sample_poses(config)
+    rows, replicate = sample_poses(config)
     size = config.chunk_size
     units = [(compute_chunk, config, rows[i : i + size]) for i in range(0, rows.shape[0], size)]
 
@@ -164,27 +176,33 @@ def pose_study(
         quiet=quiet,
     )
     data = load_units(directory, "samples")
-    write_pose_dataset(config, directory, rows, data, time.perf_counter() - began, reused)
+    write_pose_dataset(
+        config, directory, (rows, replicate), data, time.perf_counter() - began, reused
+    )
     return directory
 
 
 def pose_tables(
-    config: PoseStudyConfig, rows: np.ndarray, data: dict[str, np.ndarray]
+    config: PoseStudyConfig, samples, data: dict[str, np.ndarray]
 ) -> dict[str, pd.DataFrame]:
     """The samples table and the position studies' wcap, wf, omega and optimum tables, the last
-    three with a ``roll`` column (one block per φ, in the config's order)."""
+    three with a ``roll`` column (one block per φ, in the config's order); ``samples`` is
+    ``sample_poses``'s (rows, replicate labels or None)."""
+    rows, rep = samples
     m1 = data["m1"].astype(np.int64)
     cap = wcap_values(m1, data["m2"].astype(np.int64))
     samples = pd.DataFrame(rows, columns=list(POSE_COLUMNS))
     for key in ("m1", "postures1", "failed1"):
         samples[key] = data[key]
-    tables = {"samples": samples, "wcap": wcap_table(config, m1, cap, None)}
+    if rep is not None:
+        samples["replicate"] = rep
+    tables = {"samples": samples, "wcap": wcap_table(config, m1, cap, rep)}
     blocks = {"wf": [], "omega": [], "optimum": []}
     for p, roll in enumerate(config.roll_deg):
         at = {key: data[key][..., p] for key in ("m_f", "n_pairs", "failed_f")}
         at["singular_f"] = np.zeros_like(at["failed_f"])  # pose counts keep no singular tally
-        omega, optimum = omega_tables(config, at, m1, cap["wcap"], None)
-        for name, frame in (("wf", wf_table(config, at, None)), ("omega", omega)):
+        omega, optimum = omega_tables(config, at, m1, cap["wcap"], rep)
+        for name, frame in (("wf", wf_table(config, at, rep)), ("omega", omega)):
             blocks[name].append(frame.assign(roll=roll))
         blocks["optimum"].append(optimum.assign(roll=roll))
     for name, frames in blocks.items():
@@ -195,12 +213,14 @@ def pose_tables(
 def write_pose_dataset(
     config: PoseStudyConfig,
     directory: Path,
-    rows: np.ndarray,
+    samples: tuple,
     data: dict[str, np.ndarray],
     seconds: float,
     reused: int,
 ) -> None:
-    """``counts.npz`` (the per-sample counts), the parquet tables, then ``metadata.json`` last."""
+    """``counts.npz`` (the per-sample counts), the parquet tables, then ``metadata.json`` last;
+    ``samples`` is ``sample_poses``'s (rows, replicate labels or None)."""
+    rows = samples[0]
 
     def write_counts(tmp: Path) -> None:
         with tmp.open("wb") as f:
@@ -213,7 +233,7 @@ def write_pose_dataset(
             )
 
     atomic_write(directory / "counts.npz", write_counts)
-    for name, frame in pose_tables(config, rows, data).items():
+    for name, frame in pose_tables(config, samples, data).items():
         atomic_write(
             directory / f"{name}.parquet", lambda tmp, f=frame: f.to_parquet(tmp, index=False)
         )
