@@ -1,7 +1,8 @@
 """Scrambled Sobol poses on R³ × SO(3): Shoemake's map from the cube is Haar-uniform (against the
 Haar law of the rotation angle and scipy's ``Rotation.random``), a pose study's Sobol samples
-estimate a known integral within their standard error (smaller than Monte Carlo's), and a bad
-sampler is refused."""
+estimate a known integral within their standard error (smaller than Monte Carlo's), a Sobol
+reachability map's poses lie in their voxels with Haar orientations, and a bad sampler is
+refused."""
 
 from __future__ import annotations
 
@@ -101,3 +102,21 @@ def test_a_bad_sampler_is_refused_naming_it(change, field, value):
         parse_pose_study({**STUDY, **change}, "bad.toml")
     message = str(refused.value)
     assert f"bad.toml: {field}" in message and value in message and "\n" not in message
+
+
+def test_a_sobol_reach_map_draws_its_poses_in_their_voxels_with_haar_orientations():
+    from coopws.model.robot_files import load_robot
+    from coopws.study.reach import ReachConfig, blocks, sample_poses, voxel_grid
+
+    config = ReachConfig(load_robot("ur5-pose"), 0.3, 16, seed=5, sampler="sobol", replicates=4)
+    grid = voxel_grid(config)
+    every = blocks(grid)
+    voxels = np.concatenate(every)
+    poses = np.vstack([sample_poses(config, grid, b, v) for b, v in enumerate(every)])
+    offset = poses[:, :3].reshape(voxels.size, 16, 3) - (grid.centres[voxels] - 0.15)[:, None]
+    assert ((offset >= 0) & (offset < 0.3)).all()
+    assert stats.kstest(angles(poses[:, 3:]), haar_angle_cdf).pvalue > 0.01
+    # each voxel's 4 replicates of 4 points: 4 distinct runs, none repeated across voxels
+    assert np.unique(poses[:, 0]).size == poses.shape[0]
+    again = sample_poses(config, grid, 0, every[0])
+    np.testing.assert_array_equal(again, poses[: again.shape[0]])  # seeded by map seed and block

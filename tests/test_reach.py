@@ -74,6 +74,22 @@ def test_w1_of_the_map_matches_the_area_formula(name, tmp_path):
     assert figures["dexterous_volume_m3"] <= figures["reachable_volume_m3"]
 
 
+@pytest.mark.slow
+def test_a_sobol_map_matches_the_area_formula_within_its_replicate_se(tmp_path):
+    """Scrambled Sobol (4 replicates of 4 poses per voxel, orientations by Shoemake's map): |W1|
+    within 4 SE of the area formula, with the SE from the spread of the replicate maps."""
+    config = ReachConfig(load_robot("ur5-pose"), 0.3, 16, seed=5, sampler="sobol", replicates=4)
+    directory = reach_map(config, tmp_path, quiet=True)
+    meta = json.loads((directory / "metadata.json").read_text())
+    figures = meta["figures"]
+    assert figures["failed_paths"] == 0 and meta["sampler"] == "sobol"
+    exact, exact_se = area_formula("ur5-pose", one_turn=False)
+    se = math.hypot(figures["w1_se_m3"], exact_se)
+    assert 0 < figures["w1_se_m3"] and abs(figures["w1_m3"] - exact) <= 4 * se, (figures, exact)
+    assert figures["w1_m3"] == pytest.approx(64 * figures["w1_postures_m3"])
+    assert config.name != ReachConfig(load_robot("ur5-pose"), 0.3, 16, seed=5).name
+
+
 def test_a_rerun_resumes_and_gives_the_same_map(tmp_path):
     config = ReachConfig(load_robot("ur5-pose"), 0.3, 4, seed=1)
     directory = reach_map(config, tmp_path, quiet=True)
@@ -101,6 +117,7 @@ def test_a_rerun_resumes_and_gives_the_same_map(tmp_path):
         (["ur5-pose", "--voxel", "0.001"], "--voxel"),
         (["ur5-pose", "--orientations", "0"], "--orientations"),
         (["ur5", "--voxel", "0.2"], "robot"),
+        (["ur5-pose", "--sampler", "halton"], "--sampler"),
     ],
 )
 def test_bad_reach_input_is_one_line_exit_2(args, field, tmp_path):
@@ -121,3 +138,11 @@ def test_config_refusals():
         ReachConfig(ur5, 0.1, True)
     with pytest.raises(InputError, match="--voxel"):
         ReachConfig(ur5, float("nan"), 10)
+    for orientations, kwargs, field in [
+        (16, {"sampler": "halton"}, "--sampler: must be 'mc' or 'sobol'"),
+        (16, {"sampler": "sobol", "replicates": 1}, "--replicates"),
+        (12, {"sampler": "sobol", "replicates": 8}, "--orientations"),  # not 8 × a power of 2
+        (16, {"replicates": 4}, "--replicates"),  # replicates are Sobol's
+    ]:
+        with pytest.raises(InputError, match=field):
+            ReachConfig(ur5, 0.3, orientations, **kwargs)

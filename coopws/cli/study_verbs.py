@@ -83,6 +83,15 @@ def add_study_verbs(verbs, add_failure_args, number, seed) -> None:
     rea.add_argument("--orientations", type=int, default=50, help="K poses per voxel (default 50)")
     rea.add_argument("--seed", type=seed, default=0, help="seed of the poses (default 0)")
     rea.add_argument(
+        "--sampler",
+        default="mc",
+        help="uniform random (mc, default) or scrambled Sobol replicates (sobol; orientations by "
+        "Shoemake's measure-preserving map)",
+    )
+    rea.add_argument(
+        "--replicates", type=int, help="Sobol replicates R, whose spread is the SE (default 8)"
+    )
+    rea.add_argument(
         "--out", type=Path, default=Path("datasets"), help="output directory (default: datasets)"
     )
     rea.add_argument(
@@ -143,7 +152,11 @@ def cmd_reach(args) -> None:
 
     if args.workers is not None and args.workers < 1:
         raise InputError("--workers", args.workers, "must be at least 1")
-    config = ReachConfig(load_robot(args.robot), args.voxel, args.orientations, args.seed)
+    default = 8 if args.sampler == "sobol" else 1
+    replicates = default if args.replicates is None else args.replicates
+    config = ReachConfig(
+        load_robot(args.robot), args.voxel, args.orientations, args.seed, args.sampler, replicates
+    )
     directory = reach_map(config, args.out, args.workers, args.scheduler, args.quiet)
     figures = json.loads((directory / "metadata.json").read_text())["figures"]
     print(

@@ -6,8 +6,10 @@ Sampling: in each voxel, K poses with the position uniform in the voxel and the 
 in SO(3) (the Haar measure; scipy's ``Rotation.random``), from a generator seeded by the map's seed
 and the voxel block, so the map does not depend on how or where the blocks ran. The map's values
 are voxel averages over those K poses. |W1| = ∫∫ m dx dR with dR the Haar probability measure (so
-m³) is the stratified estimate V_voxel · Σ_v mean_v with SE² = V_voxel² · Σ_v s_v² / K; voxels
-whose nearest point lies beyond the arm's reach (a rigorous bound) hold nothing and are not solved.
+m³) is the stratified estimate V_voxel · Σ_v mean_v with SE² = V_voxel² · Σ_v s_v² / K (with
+``sampler = "sobol"``, per voxel K/R points of R scrambled 6-D Sobol replicates, orientations by
+Shoemake's map: the SE is the spread of the R replicate maps' |W1|, as for positions); voxels whose
+nearest point lies beyond the arm's reach (a rigorous bound) hold nothing and are not solved.
 The dexterous volume counts the voxels where all K sampled poses are reached (an estimate that
 grows toward the true one with K, stated beside it).
 
@@ -32,6 +34,7 @@ import numpy as np
 from ..counts.multiplicity import pose_counts
 from ..errors import InputError
 from ..files import atomic_write
+from ..model.poses import quaternions_from_cube
 from ..model.robots import Robot, robot_to_dict
 from ..numerics.solve import solver_for
 from ..numerics.systems import pose_system
@@ -44,12 +47,17 @@ BLOCK_VOXELS = 128
 
 @dataclass(frozen=True)
 class ReachConfig:
-    """A reachability map: the pose arm, the voxel edge (metres), K poses per voxel, the seed."""
+    """A reachability map: the pose arm, the voxel edge (metres), K poses per voxel, the seed, and
+    the sampler: "mc", or "sobol" (R = ``replicates`` scrambled 6-D Sobol sequences per block of
+    voxels, K/R consecutive points of each per voxel, a power of 2; the SE of |W1| is the spread of
+    the R replicate maps)."""
 
     robot: Robot
     voxel: float
     orientations: int
     seed: int = 0
+    sampler: str = "mc"
+    replicates: int = 1
 
     def __post_init__(self):
         if self.robot.task != "pose":
@@ -69,6 +77,19 @@ class ReachConfig:
             raise InputError("--orientations", self.orientations, "must be an integer in [1, 1e5]")
         if isinstance(self.seed, bool) or int(self.seed) < 0:
             raise InputError("--seed", self.seed, "must be a non-negative integer")
+        if self.sampler not in ("mc", "sobol"):
+            raise InputError("--sampler", self.sampler, "must be 'mc' or 'sobol'")
+        if self.sampler == "mc" and self.replicates != 1:
+            raise InputError("--replicates", self.replicates, "replicates are for --sampler sobol")
+        if self.sampler == "sobol":
+            R, K = int(self.replicates), int(self.orientations)
+            if R < 2:
+                raise InputError("--replicates", R, "a Sobol standard error needs at least 2")
+            per = K // R
+            if per * R != K or per & (per - 1):
+                raise InputError(
+                    "--orientations", K, f"with --sampler sobol: {R} replicates × a power of 2"
+                )
 
     def content(self) -> dict:
         """What the map's values depend on (the robot's kinematics, not its name)."""
@@ -79,6 +100,12 @@ class ReachConfig:
             "seed": int(self.seed),
             "block_voxels": BLOCK_VOXELS,
             "code": source_digest(REACH_MODULES),
+            # Monte Carlo keeps the digest it had before the sampler could be chosen
+            **(
+                {"sampler": "sobol", "replicates": self.replicates}
+                if self.sampler == "sobol"
+                else {}
+            ),
         }
 
     @property
@@ -128,13 +155,29 @@ def blocks(grid: Grid) -> list[np.ndarray]:
 
 
 def sample_poses(config: ReachConfig, grid: Grid, block: int, voxels: np.ndarray) -> np.ndarray:
-    """(len(voxels) · K, 7) pose rows: K per voxel, position uniform in it, orientation uniform."""
+    """(len(voxels) · K, 7) pose rows: K per voxel, position uniform in it, orientation uniform
+    (Sobol: per voxel K/R consecutive points of each of R scrambled 6-D sequences, orientations by
+    Shoemake's map)."""
+    K = int(config.orientations)
+    corner = np.repeat(grid.centres[voxels] - config.voxel / 2, K, axis=0)
+    if config.sampler == "sobol":
+        from scipy.stats import qmc
+
+        R = int(config.replicates)
+        # one scrambled sequence per replicate and block: its consecutive runs of K/R points (a
+        # power of 2) are nets, one per voxel (a Sobol object per voxel cost ~1 ms each)
+        per, n = K // R, voxels.size * (K // R)
+        rngs = np.random.default_rng([int(config.seed), 0x5EAC, block, 0x50B]).spawn(R)
+        runs = [
+            qmc.Sobol(6, scramble=True, seed=g).random_base2(math.ceil(math.log2(n)))[:n]
+            for g in rngs
+        ]
+        u = np.stack([r.reshape(voxels.size, per, 6) for r in runs], axis=1).reshape(-1, 6)
+        return np.hstack([corner + config.voxel * u[:, :3], quaternions_from_cube(u[:, 3:])])
     from scipy.spatial.transform import Rotation
 
-    K = int(config.orientations)
     rng = np.random.default_rng([int(config.seed), 0x5EAC, block])
-    corner = grid.centres[voxels] - config.voxel / 2
-    positions = np.repeat(corner, K, axis=0) + config.voxel * rng.random((voxels.size * K, 3))
+    positions = corner + config.voxel * rng.random((voxels.size * K, 3))
     quat = Rotation.random(voxels.size * K, random_state=rng).as_quat()
     return np.hstack([positions, quat[:, [3, 0, 1, 2]]])
 
@@ -149,7 +192,11 @@ def compute_block(config: ReachConfig, grid: Grid, block: int, voxels: np.ndarra
     counts, _ = pose_counts(result, config.robot, poses)
     m = counts.m.reshape(-1, K).astype(np.float64)
     postures = counts.postures.reshape(-1, K).astype(np.float64)
+    R = int(config.replicates)
     return {
+        # per voxel and Sobol replicate (R = 1 for Monte Carlo): the replicate maps' sums
+        "m_rep": m.reshape(-1, R, K // R).sum(axis=2),
+        "postures_rep": postures.reshape(-1, R, K // R).sum(axis=2),
         "voxels": voxels,
         "reached": (m > 0).sum(axis=1),
         "m_sum": m.sum(axis=1),
@@ -217,6 +264,9 @@ def summary(config: ReachConfig, grid: Grid, sums: dict) -> tuple[dict, dict]:
 
     w1, w1_se = estimate(columns["m_sum"], columns["m_sq"])
     w1_postures, w1_postures_se = estimate(columns["postures_sum"], columns["postures_sq"])
+    if config.sampler == "sobol":  # the R replicate maps' |W1|: their spread is the SE
+        w1, w1_se = _replicate_estimate(sums["m_rep"], cell, K)
+        w1_postures, w1_postures_se = _replicate_estimate(sums["postures_rep"], cell, K)
     dexterous = columns["reached"] == K
     figures = {
         "w1_m3": w1,
@@ -240,6 +290,13 @@ def summary(config: ReachConfig, grid: Grid, sums: dict) -> tuple[dict, dict]:
         "solved": grid.solved,
     }
     return table, figures
+
+
+def _replicate_estimate(rep_sums: np.ndarray, cell: float, K: int) -> tuple[float, float]:
+    """(mean, SE) of |W1| over the R replicate maps from the per-voxel replicate sums (V, R)."""
+    R = rep_sums.shape[1]
+    maps = cell * rep_sums.sum(axis=0) / (K // R)
+    return float(maps.mean()), float(maps.std(ddof=1) / math.sqrt(R))
 
 
 def _finish(config, grid, directory: Path, seconds: float, reused: int) -> None:
@@ -267,6 +324,8 @@ def _finish(config, grid, directory: Path, seconds: float, reused: int) -> None:
         "voxel_m": config.voxel,
         "orientations": int(config.orientations),
         "seed": int(config.seed),
+        "sampler": config.sampler,
+        "replicates": int(config.replicates),
         "grid": {"lo_m": grid.lo.tolist(), "shape": list(grid.shape)},
         "figures": figures,
         "seconds": seconds,
