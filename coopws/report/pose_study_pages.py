@@ -136,6 +136,8 @@ def measures_page(b, ps: PoseStudy) -> Page:
         "helpers": cfg["robot2"],
         "samples": m["samples"],
         "seed": cfg["seed"],
+        # Monte Carlo's pages read as they did before a pose study could choose its sampler
+        "sobol": cfg.get("replicates") if cfg.get("sampler") == "sobol" else None,
         "box": " × ".join(f"[{lo:g}, {hi:g}]" for lo, hi in cfg["box"]),
         "volume": f"{m['volume']:.4g}",
         "rolls": ", ".join(f"{v:g}°" for v in ps.rolls),
@@ -158,7 +160,12 @@ def measures_page(b, ps: PoseStudy) -> Page:
                 b.table(
                     ["count", "|W1| ± SE (m³)"],
                     rows,
-                    caption=f"|S| · mean over the {m['samples']} sample poses; SE |S| · std/√N",
+                    caption=f"|S| · mean over the {m['samples']} sample poses; SE "
+                    + (
+                        f"the spread of the {context['sobol']} Sobol replicates' means"
+                        if context["sobol"]
+                        else "|S| · std/√N"
+                    ),
                     fid=f"{ps.name}-pose-w1",
                     data=data,
                 )

@@ -182,7 +182,15 @@ def _w1_items(b, rm: ReachMap) -> list:
     ]
     data = pd.DataFrame([{k: v for k, v in f.items() if k.startswith("w1")}])
     return [
-        Prose("reach_w1.html", {"why": representatives(rm.robot), "K": rm.meta["orientations"]}),
+        Prose(
+            "reach_w1.html",
+            {
+                "why": representatives(rm.robot),
+                "K": rm.meta["orientations"],
+                # a map from before the sampler could be chosen is Monte Carlo
+                "sobol": rm.meta["replicates"] if rm.meta.get("sampler") == "sobol" else None,
+            },
+        ),
         b.table(
             ["count", "|W1| ± SE (m³, orientations by the Haar probability measure)"],
             rows,
