@@ -275,6 +275,11 @@ def _run_items(b, rm: ReachMap) -> list:
         "voxel": f"{m['voxel_m']:g}",
         "K": m["orientations"],
         "seed": m["seed"],
+        "sampler": (
+            f" --sampler sobol --replicates {m['replicates']}"
+            if m.get("sampler") == "sobol"
+            else ""
+        ),
         "metadata": f"data/reach-{slug(rm.name)}-metadata.json",
         "failed": f["failed_paths"],
     }
