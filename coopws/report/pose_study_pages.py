@@ -125,6 +125,12 @@ def w1_rows(ps: PoseStudy) -> tuple[list, pd.DataFrame]:
     return rows, pd.DataFrame(data)
 
 
+def _w1_caption(samples: int, sobol: int | None) -> str:
+    """The |W1| table's caption: the mean and how its SE is formed (``sobol``: replicates)."""
+    se = f"the spread of the {sobol} Sobol replicates' means" if sobol else "|S| · std/√N"
+    return f"|S| · mean over the {samples} sample poses; SE {se}"
+
+
 def measures_page(b, ps: PoseStudy) -> Page:
     """|W1|, |W∩|(δ) and |Wf| with their SE, and what each number assumes."""
     m, cfg = ps.meta, ps.meta["config"]
@@ -160,12 +166,7 @@ def measures_page(b, ps: PoseStudy) -> Page:
                 b.table(
                     ["count", "|W1| ± SE (m³)"],
                     rows,
-                    caption=f"|S| · mean over the {m['samples']} sample poses; SE "
-                    + (
-                        f"the spread of the {context['sobol']} Sobol replicates' means"
-                        if context["sobol"]
-                        else "|S| · std/√N"
-                    ),
+                    caption=_w1_caption(m["samples"], context["sobol"]),
                     fid=f"{ps.name}-pose-w1",
                     data=data,
                 )
