@@ -125,6 +125,12 @@ def w1_rows(ps: PoseStudy) -> tuple[list, pd.DataFrame]:
     return rows, pd.DataFrame(data)
 
 
+def _w1_caption(samples: int, sobol: int | None) -> str:
+    """The |W1| table's caption: the mean and how its SE is formed (``sobol``: replicates)."""
+    se = f"the spread of the {sobol} Sobol replicates' means" if sobol else "|S| · std/√N"
+    return f"|S| · mean over the {samples} sample poses; SE {se}"
+
+
 def measures_page(b, ps: PoseStudy) -> Page:
     """|W1|, |W∩|(δ) and |Wf| with their SE, and what each number assumes."""
     m, cfg = ps.meta, ps.meta["config"]
@@ -136,6 +142,8 @@ def measures_page(b, ps: PoseStudy) -> Page:
         "helpers": cfg["robot2"],
         "samples": m["samples"],
         "seed": cfg["seed"],
+        # Monte Carlo's pages read as they did before a pose study could choose its sampler
+        "sobol": cfg.get("replicates") if cfg.get("sampler") == "sobol" else None,
         "box": " × ".join(f"[{lo:g}, {hi:g}]" for lo, hi in cfg["box"]),
         "volume": f"{m['volume']:.4g}",
         "rolls": ", ".join(f"{v:g}°" for v in ps.rolls),
@@ -158,7 +166,7 @@ def measures_page(b, ps: PoseStudy) -> Page:
                 b.table(
                     ["count", "|W1| ± SE (m³)"],
                     rows,
-                    caption=f"|S| · mean over the {m['samples']} sample poses; SE |S| · std/√N",
+                    caption=_w1_caption(m["samples"], context["sobol"]),
                     fid=f"{ps.name}-pose-w1",
                     data=data,
                 )

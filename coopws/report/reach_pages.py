@@ -182,7 +182,15 @@ def _w1_items(b, rm: ReachMap) -> list:
     ]
     data = pd.DataFrame([{k: v for k, v in f.items() if k.startswith("w1")}])
     return [
-        Prose("reach_w1.html", {"why": representatives(rm.robot), "K": rm.meta["orientations"]}),
+        Prose(
+            "reach_w1.html",
+            {
+                "why": representatives(rm.robot),
+                "K": rm.meta["orientations"],
+                # a map from before the sampler could be chosen is Monte Carlo
+                "sobol": rm.meta["replicates"] if rm.meta.get("sampler") == "sobol" else None,
+            },
+        ),
         b.table(
             ["count", "|W1| ± SE (m³, orientations by the Haar probability measure)"],
             rows,
@@ -267,6 +275,11 @@ def _run_items(b, rm: ReachMap) -> list:
         "voxel": f"{m['voxel_m']:g}",
         "K": m["orientations"],
         "seed": m["seed"],
+        "sampler": (
+            f" --sampler sobol --replicates {m['replicates']}"
+            if m.get("sampler") == "sobol"
+            else ""
+        ),
         "metadata": f"data/reach-{slug(rm.name)}-metadata.json",
         "failed": f["failed_paths"],
     }
