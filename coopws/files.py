@@ -3,8 +3,10 @@ ever sees one half-written."""
 
 from __future__ import annotations
 
+import fcntl
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -25,3 +27,18 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextmanager
+def exclusive(lock: Path) -> Iterator[None]:
+    """Run the block holding an exclusive lock on the file ``lock`` (created if missing), so that
+    processes needing the same cache entry at once compute it once: the others wait, then read it.
+    Where the file system has no locks (some network mounts) the block runs unlocked. Never nest
+    two blocks on one file in one process: the second would wait on the first."""
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a") as handle:  # closing it releases the lock
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        except OSError:
+            pass
+        yield

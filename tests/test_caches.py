@@ -1,13 +1,16 @@
 """Kernel and start-solution caches are keyed by content: the system and the code that made them."""
 
 import shutil
+import threading
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from coopws.files import cache_dir
 from coopws.model.robot_files import load_robot
-from coopws.numerics import codegen, start
+from coopws.numerics import codegen, kernels, start
 from coopws.numerics.codegen import KERNEL_MODULES
 from coopws.numerics.kernels import kernels_for
 from coopws.numerics.start import START_MODULES, start_solution
@@ -128,3 +131,60 @@ def test_a_first_use_says_so_on_stderr_and_a_second_is_silent(tmp_path):
         and str(tmp_path / "cache") in lines[0]
     )
     assert second.stderr == ""
+
+
+def _at_once(call, count=2):
+    """``call()`` in ``count`` threads started together; their results."""
+    barrier = threading.Barrier(count)
+    results = [None] * count
+
+    def run(i):
+        barrier.wait()
+        results[i] = call()
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(count)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return results
+
+
+def test_processes_needing_one_start_solve_at_once_solve_it_once(tmp_path, monkeypatch):
+    """The second caller waits for the first's start solve and reads it (a lock file per entry;
+    threads here, whose separate opens of the lock file exclude each other as processes do)."""
+    monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
+    system = ik_system(load_robot("planar2"))
+    solved = []
+    solve = start._solve_start
+
+    def counted(*args):
+        solved.append(threading.get_ident())
+        time.sleep(0.5)  # long enough for the other thread to arrive meanwhile
+        return solve(*args)
+
+    monkeypatch.setattr(start, "_solve_start", counted)
+    first, second = _at_once(lambda: start_solution(system, seed=7))
+    assert len(solved) == 1
+    np.testing.assert_array_equal(first.solutions, second.solutions)
+
+
+def test_processes_needing_one_uncompiled_structure_at_once_compile_it_in_turn(monkeypatch):
+    """No two callers compile a structure's kernels at the same time: the second waits for the
+    first (then loads numba's cache, which the first has written)."""
+    system = ik_system(load_robot("planar2"))
+    spans = []
+    compile_ = kernels._compile
+
+    def timed(*args, **kwargs):
+        begin = time.monotonic()
+        time.sleep(0.3)
+        out = compile_(*args, **kwargs)
+        spans.append((begin, time.monotonic()))
+        return out
+
+    monkeypatch.setattr(kernels, "_compile", timed)
+    monkeypatch.setattr(kernels, "_LOADED", {})  # as in a fresh process
+    _at_once(lambda: kernels_for(system))
+    (b1, e1), (b2, e2) = sorted(spans)
+    assert e1 <= b2

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..files import atomic_write, cache_dir
+from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
 from .codegen import KERNEL_MODULES, kernel_source
 from .structure import split
@@ -134,8 +134,9 @@ def kernels_for(system: PolynomialSystem) -> Kernels:
     path = kernel_path(system)
     key = path.stem.removeprefix("k_")
     if key not in _LOADED:
-        module = _import_kernels(write_kernels(system))
-        _compile(module, "param_")
+        with exclusive(path.with_suffix(".lock")):  # another process compiling it: wait, then load
+            module = _import_kernels(write_kernels(system))
+            _compile(module, "param_")
 
         def steps(prefix):
             if not hasattr(module, f"{prefix}_newton"):

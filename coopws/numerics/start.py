@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..files import atomic_write, cache_dir
+from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
 from .kernels import kernel_path, kernels_for, write_kernels
 from .tracker import ReturnCode, TrackerOptions
@@ -247,16 +247,39 @@ def start_path(system: PolynomialSystem, seed: int) -> Path:
 def start_solution(
     system: PolynomialSystem, seed: int = 0, use_cache: bool = True
 ) -> StartSolution:
-    """The start solutions of ``system`` at the seed's p*, from the disk cache when present.
+    """The start solutions of ``system`` at the seed's p*, from the disk cache when present (a
+    process that finds another solving the same system waits for its result).
 
     Keyed by the system's content, the seed and the code that solves (``START_MODULES``: start
     and its imports)."""
+    if not use_cache:
+        return _solve_start(system, seed)
     path = start_path(system, seed)
-    if use_cache and path.exists():
-        with np.load(path) as z:
-            return StartSolution(
-                system.digest, seed, z["p_star"], z["solutions"], json.loads(str(z["stats"]))
-            )
+    with exclusive(path.with_suffix(".lock")):
+        if path.exists():
+            with np.load(path) as z:
+                return StartSolution(
+                    system.digest, seed, z["p_star"], z["solutions"], json.loads(str(z["stats"]))
+                )
+        result = _solve_start(system, seed)
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+        def write(tmp):
+            with tmp.open("wb") as f:  # a file, not a name: np.savez would append ".npz" to it
+                np.savez(
+                    f,
+                    p_star=result.p_star,
+                    solutions=result.solutions,
+                    stats=json.dumps(result.stats),
+                )
+
+        atomic_write(path, write)
+    return result
+
+
+def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
+    """Solve the start system at the seed's p*: total degree then monodromy, or from the
+    system's witness by monodromy."""
     rng = np.random.default_rng([seed, 0xC00B])
     if system.witness is None:
         p_star = random_point(rng, len(system.params))
@@ -269,15 +292,4 @@ def start_solution(
         )
     stats.update(loop_stats)
     stats["solutions"] = int(solutions.shape[0])
-    result = StartSolution(system.digest, seed, p_star, solutions, stats)
-    if use_cache:
-        path.parent.mkdir(parents=True, exist_ok=True)
-
-        def write(tmp):
-            with tmp.open(
-                "wb"
-            ) as f:  # a file, not a name: np.savez would append ".npz" to the name
-                np.savez(f, p_star=p_star, solutions=solutions, stats=json.dumps(stats))
-
-        atomic_write(path, write)
-    return result
+    return StartSolution(system.digest, seed, p_star, solutions, stats)
