@@ -183,8 +183,10 @@ def test_singular_starts_end_at_once_in_lanes_as_in_scalar():
 
 
 def test_lane_tracker_on_the_coupled_system_as_the_scalar_tracker():
-    """The paper's coupled PUMA system (12 unknowns, 6 pairs) at random post-failure points."""
-    system = coupled_system(PUMA, "3", PUMA, 0.0)
+    """The coupled PUMA system (12 unknowns, 6 pairs) at random post-failure points; robot 2
+    facing robot 1 (ψ = 180°), the system the README's coupled command and test_solver solve too,
+    so the suite solves its start system once."""
+    system = coupled_system(PUMA, "3", PUMA, 180.0)
     solver = Solver(system, seed=0)
     rng = np.random.default_rng(5)
     targets = np.column_stack(
