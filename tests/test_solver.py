@@ -7,10 +7,11 @@ import textwrap
 import numba
 import numpy as np
 import pytest
+import sympy as sp
 
 from coopws import api
 from coopws.counts.multiplicity import ik_counts
-from coopws.model.robot_files import load_robot
+from coopws.model.robot_files import load_robot, parse_robot
 from coopws.numerics.solve import Solver
 from coopws.numerics.start import (
     TOTAL_DEGREE_OPTIONS,
@@ -22,6 +23,7 @@ from coopws.numerics.systems import coupled_system, ik_system
 from coopws.numerics.tracker import ReturnCode, TrackerOptions
 
 from . import oracles
+from .support import arm_toml, random_arm
 
 PLANAR, PUMA = load_robot("planar2"), load_robot("puma3")
 
@@ -31,18 +33,21 @@ PLANAR, PUMA = load_robot("planar2"), load_robot("puma3")
     [
         (ik_system(PLANAR), (2, 16)),
         (ik_system(PUMA), (4, 144)),
-        (coupled_system(PLANAR, "2", PLANAR, 180.0), (4, 256)),
-        (coupled_system(PUMA, "3", PUMA, 0.0), (16, 20736)),
+        (coupled_system(PLANAR, "2", PLANAR, 180.0), (4, 0)),
+        (coupled_system(PUMA, "3", PUMA, 0.0), (16, 0)),
     ],
     ids=["planar-ik", "puma-ik", "planar-coupled", "puma-coupled-seg3"],
 )
 def test_start_solve_counts_and_second_independent_solve(system, expected):
+    """(solutions, total-degree paths): the IK systems start by a total-degree run, the coupled
+    ones from their witness by monodromy loops; either way an independent total-degree run (other
+    gamma, other patch; 20,736 paths for the PUMA pair) at the same p* finds the same set."""
     start = start_solution(system, seed=0, use_cache=False)
     assert (start.count, start.stats["paths"]) == expected
-    assert (
-        start.stats["nonsingular_solutions"] == expected[0]
-    )  # the total-degree run alone found them all
-    # an independent total-degree run (other gamma, other patch) at the same p* finds the same set
+    if system.witness is None:  # the total-degree run alone found them all
+        assert start.stats["nonsingular_solutions"] == expected[0]
+    else:
+        assert start.stats["witness"] == 1 and start.stats["monodromy_added"] == expected[0] - 1
     again, stats = solve_total_degree(
         system, start.p_star, np.random.default_rng(12345), TOTAL_DEGREE_OPTIONS
     )
@@ -209,3 +214,27 @@ def test_second_run_compiles_nothing(tmp_path):
     # and the total-degree ones by the helper process of the first use, meanwhile: here they came
     # from the cache
     assert first[-3:] == [0, 0, 0]
+
+
+def _random_pair(seed):
+    rng = np.random.default_rng(seed)
+    return tuple(parse_robot(arm_toml(random_arm(rng), f"r{k}"), f"r{k}.toml") for k in (1, 2))
+
+
+@pytest.mark.parametrize(
+    "pair, yaw", [("planar", 180.0), (4, 37.0), (9, -60.0)], ids=["planar2", "random-4", "random-9"]
+)
+def test_the_coupled_witness_solves_the_system_of_any_arm_pair(pair, yaw):
+    """Random 3R arms (arbitrary twists, offsets) and the planar arm, every segment: the witness
+    is a point of the system at a complex parameter point, and regular there."""
+    robot1, robot2 = (PLANAR, PLANAR) if pair == "planar" else _random_pair(pair)
+    for segment in robot1.segments():
+        system = coupled_system(robot1, segment.label, robot2, yaw)
+        p, x = system.witness(np.random.default_rng(1))
+        assert np.abs(p.imag).max() > 1e-3  # generic: complex
+        symbols = system.unknowns + system.params
+        F = sp.lambdify(symbols, list(system.equations))
+        J = sp.lambdify(symbols, sp.Matrix(system.equations).jacobian(system.unknowns))
+        assert np.abs(F(*x, *p)).max() < 1e-9, segment.label
+        sigma = np.linalg.svd(np.array(J(*x, *p), dtype=complex), compute_uv=False)
+        assert sigma[-1] > 1e-6 * sigma[0], segment.label

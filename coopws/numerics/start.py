@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 
 # the code a start solve runs (besides the system itself, in its digest): a change there is a new
 # solve
-START_MODULES = ("numerics.start", "numerics.chains")  # and their imports
+START_MODULES = ("numerics.start", "numerics.chains", "numerics.coupled_witness")  # and imports
 # Most total-degree paths end at singular points at infinity: stop them early (AT_INFINITY,
 # MIN_STEP at 1e-9); a lost finite solution would be found again by the monodromy loops.
 TOTAL_DEGREE_OPTIONS = TrackerOptions(

@@ -23,6 +23,7 @@ from ..errors import InputError
 from ..model.placement import placed
 from ..model.robots import Robot
 from .chains import pose_witness, reaches_target
+from .coupled_witness import coupled_witness
 
 COORDS = ("x", "y", "z")
 DROP_TOL = 1e-12
@@ -194,7 +195,9 @@ def coupled_system(
     equations += [sp.expand(sj**2 + cj**2 - 1) for cj, sj in zip(c1 + c2, s1 + s2)]
     unknowns = _interleave(c1, s1) + _interleave(c2, s2)
     name = f"coupled:{robot1.name}:{segment.label}:{robot2.name}:yaw{yaw2_deg:g}"
-    return PolynomialSystem(name, tuple(equations), unknowns, tuple(target) + (delta, a))
+    params = tuple(target) + (delta, a)
+    witness = partial(coupled_witness, tuple(equations), unknowns, params)
+    return PolynomialSystem(name, tuple(equations), unknowns, params, witness=witness)
 
 
 QUATERNION = ("qw", "qx", "qy", "qz")
