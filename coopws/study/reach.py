@@ -7,7 +7,8 @@ in SO(3) (the Haar measure; scipy's ``Rotation.random``), from a generator seede
 and the voxel block, so the map does not depend on how or where the blocks ran. The map's values
 are voxel averages over those K poses. |W1| = ∫∫ m dx dR with dR the Haar probability measure (so
 m³) is the stratified estimate V_voxel · Σ_v mean_v with SE² = V_voxel² · Σ_v s_v² / K; voxels
-whose nearest point lies beyond the arm's reach (a rigorous bound) hold nothing and are not solved.
+whose nearest point lies beyond the arm's reach (a rigorous bound) hold nothing and are not solved,
+nor are the sampled poses that ``model.reach_bound`` proves unreachable (m = 0 without a path).
 The dexterous volume counts the voxels where all K sampled poses are reached (an estimate that
 grows toward the true one with K, stated beside it).
 
@@ -32,6 +33,8 @@ import numpy as np
 from ..counts.multiplicity import pose_counts
 from ..errors import InputError
 from ..files import atomic_write
+from ..model.poses import rotation_matrices
+from ..model.reach_bound import unreachable_poses
 from ..model.robots import Robot, robot_to_dict
 from ..numerics.solve import solver_for
 from ..numerics.systems import pose_system
@@ -140,15 +143,18 @@ def sample_poses(config: ReachConfig, grid: Grid, block: int, voxels: np.ndarray
 
 
 def compute_block(config: ReachConfig, grid: Grid, block: int, voxels: np.ndarray) -> dict:
-    """One block's per-voxel sums: reached poses, Σm, Σm², Σ postures, Σ postures², failed paths,
-    paths; with its seconds."""
+    """One block's per-voxel sums: reached poses, Σm, Σm², Σ postures, Σ postures², failed paths;
+    the block's poses proven unreachable (not tracked), paths and seconds."""
     began = time.perf_counter()
     K = int(config.orientations)
     poses = sample_poses(config, grid, block, voxels)
-    result = solver_for(pose_system(config.robot), config.seed).solve(poses)
-    counts, _ = pose_counts(result, config.robot, poses)
-    m = counts.m.reshape(-1, K).astype(np.float64)
-    postures = counts.postures.reshape(-1, K).astype(np.float64)
+    # poses proven unreachable keep m = 0 untracked; the samples do not depend on the test
+    live = ~unreachable_poses(config.robot, poses[:, :3], rotation_matrices(poses))
+    result = solver_for(pose_system(config.robot), config.seed).solve(poses[live])
+    counts, _ = pose_counts(result, config.robot, poses[live])
+    m, postures, failed = (np.zeros(poses.shape[0]) for _ in range(3))
+    m[live], postures[live], failed[live] = counts.m, counts.postures, counts.failed
+    m, postures = m.reshape(-1, K), postures.reshape(-1, K)
     return {
         "voxels": voxels,
         "reached": (m > 0).sum(axis=1),
@@ -156,7 +162,8 @@ def compute_block(config: ReachConfig, grid: Grid, block: int, voxels: np.ndarra
         "m_sq": (m * m).sum(axis=1),
         "postures_sum": postures.sum(axis=1),
         "postures_sq": (postures * postures).sum(axis=1),
-        "failed": counts.failed.reshape(-1, K).sum(axis=1),
+        "failed": failed.reshape(-1, K).sum(axis=1).astype(np.int64),
+        "culled": np.array(int((~live).sum())),
         "paths": np.array(result.paths),
         "seconds": np.array(time.perf_counter() - began),
     }
@@ -230,6 +237,7 @@ def summary(config: ReachConfig, grid: Grid, sums: dict) -> tuple[dict, dict]:
         "voxels_solved": int(grid.solved.sum()),
         "failed_paths": int(failed.sum()),
         "paths": int(sums["paths"].sum()),
+        "poses_culled": int(sums["culled"].sum()),
     }
     table = {
         "reach_fraction": columns["reached"] / K,
