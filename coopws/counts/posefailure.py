@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.placement import frames_to_local, placed, pose_matrix
-from ..model.poses import pose_errors, poses_from
+from ..model.poses import pose_errors, poses_from, rotation_matrices
+from ..model.reach_bound import unreachable_poses
 from ..model.robots import Robot
 from ..model.socket import MATE, socket_frames
 from ..numerics.solve import Solver
@@ -45,7 +46,7 @@ def pose_decomposed(
         targets = poses_from(local[:, :3, 3], local[:, :3, :3], "socket")
     out = robot2_at_targets(
         targets,
-        np.linalg.norm(targets[:, :3], axis=1) <= robot2.reach() * (1 + 1e-9),
+        ~unreachable_poses(robot2, targets[:, :3], rotation_matrices(targets)),
         solved[None],
         solver2,
         lambda result, rows: pose_counts(result, robot2, rows)[0],

@@ -324,7 +324,7 @@ def robot2_at_targets(
         singular,
         int(result.retried.sum()),
         result.paths,
-        _scatter(counts, reachable) if keep_counts else None,
+        scatter_counts(counts, reachable) if keep_counts else None,
     )
 
 
@@ -341,7 +341,7 @@ def _spread(values: np.ndarray, rows: np.ndarray, fill) -> np.ndarray:
     return out
 
 
-def _scatter(counts: IKCounts, rows: np.ndarray) -> IKCounts:
+def scatter_counts(counts: IKCounts, rows: np.ndarray) -> IKCounts:
     """IK counts for every row, with the rows that were not solved empty (m = 0)."""
     return IKCounts(
         _spread(counts.m, rows, 0),

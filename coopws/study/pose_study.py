@@ -30,9 +30,11 @@ import pandas as pd
 from ..counts.measures import wcap_values
 from ..counts.multiplicity import pose_counts
 from ..counts.posefailure import pose_decomposed
+from ..counts.postfailure import scatter_counts
 from ..files import atomic_write
 from ..model.placement import frames_to_local, pose_matrix
 from ..model.poses import POSE_COLUMNS, poses_from, rotation_matrices
+from ..model.reach_bound import unreachable_poses
 from ..model.robots import robot_to_dict
 from ..numerics.solve import solver_for
 from ..numerics.systems import pose_system
@@ -75,8 +77,10 @@ def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.nda
     and seconds (1,) (every array concatenates along axis 0 over chunks)."""
     began = time.perf_counter()
     r1 = config.r1
-    res1 = solver_for(pose_system(r1), config.seed).solve(rows)
-    c1, _ = pose_counts(res1, r1, rows)
+    # poses proven beyond reach (``model.reach_bound``) have m = 0 without a path
+    live = ~unreachable_poses(r1, rows[:, :3], rotation_matrices(rows))
+    res1 = solver_for(pose_system(r1), config.seed).solve(rows[live])
+    c1 = scatter_counts(pose_counts(res1, r1, rows[live])[0], live)
     T = rows.shape[0]
     H, Y, D = len(config.r2), len(config.yaw2_deg), len(config.delta)
     A, G, P = len(config.a), len(config.segments), len(config.roll_deg)
@@ -93,7 +97,7 @@ def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.nda
         for y, yaw in enumerate(config.yaw2_deg):
             for d, delta in enumerate(config.delta):
                 local = frames_to_local(frames, pose_matrix(delta, yaw))
-                near = np.linalg.norm(local[:, :3, 3], axis=1) <= r2.reach() * (1 + 1e-9)
+                near = ~unreachable_poses(r2, local[:, :3, 3], local[:, :3, :3])
                 targets = poses_from(local[near, :3, 3], local[near, :3, :3])
                 res2 = solver2.solve(targets)
                 c2, _ = pose_counts(res2, r2, targets)
