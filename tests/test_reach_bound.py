@@ -1,7 +1,8 @@
 """The reach sphere and the pose test of ``model.reach_bound``: never violated by the oracle's own
 forward kinematics (random DH arms of both conventions, the built-in arms, a URDF arm through
 Pinocchio), tight for the UR5, its culled poses without a real IK solution (the pose solve and the
-closed forms agree), and a reach map with the culling equal to one without."""
+closed forms agree), and a reach map and a pose study's chunk with the culling equal to those
+without."""
 
 from __future__ import annotations
 
@@ -13,12 +14,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from coopws.counts import posefailure
 from coopws.counts.multiplicity import pose_counts
 from coopws.model.reach_bound import pose_bound, reach_sphere, unreachable_poses
 from coopws.model.robot_files import builtin_names, load_robot, parse_robot
 from coopws.numerics.solve import solver_for
 from coopws.numerics.systems import pose_system
-from coopws.study import reach
+from coopws.study import pose_study, reach
+from coopws.study.pose_config import parse_pose_study
 from coopws.study.reach import ReachConfig, reach_map
 
 from . import oracle_pose as oracle
@@ -153,7 +156,7 @@ def test_culled_poses_have_no_real_solution(name):
 def test_a_map_with_culling_equals_the_map_without(tmp_path, monkeypatch):
     config = ReachConfig(load_robot("ur5-pose"), 0.25, 8, seed=4)
     culled = reach_map(config, tmp_path / "culled", quiet=True)
-    monkeypatch.setattr(reach, "unreachable_poses", lambda robot, p, r: np.zeros(len(p), bool))
+    monkeypatch.setattr(reach, "unreachable_poses", keep_every_pose)
     every = reach_map(config, tmp_path / "every", quiet=True)
     tables = [pd.read_parquet(d / "reach.parquet") for d in (culled, every)]
     # a failed path at a culled pose is not tracked any more: the only column that may differ
@@ -164,3 +167,38 @@ def test_a_map_with_culling_equals_the_map_without(tmp_path, monkeypatch):
     assert a.pop("paths") < b.pop("paths")
     assert a.pop("failed_paths") <= b.pop("failed_paths")
     assert a == b
+
+
+def keep_every_pose(robot, positions, rotations):
+    return np.zeros(len(positions), bool)
+
+
+def test_a_pose_study_chunk_with_culling_equals_the_chunk_without(monkeypatch):
+    config = parse_pose_study(
+        {
+            "kind": "pose-failure",
+            "name": "cull",
+            "robot1": "ur5-pose",
+            "robot2": ["ur5-pose", "ur10-pose"],
+            "samples": 60,
+            "seed": 2,
+            "delta": [0.6, 1.4],
+            "a": [0.5],
+            "segments": ["2", "3"],
+            "roll_deg": [0.0],
+            "lam": [0.0],
+        }
+    )
+    rows = pose_study.sample_poses(config)
+    culled = pose_study.compute_chunk(config, rows)
+    for module in (pose_study, posefailure):
+        monkeypatch.setattr(module, "unreachable_poses", keep_every_pose)
+    every = pose_study.compute_chunk(config, rows)
+    assert culled.pop("paths")[0] < every.pop("paths")[0]
+    culled.pop("seconds"), every.pop("seconds")
+    for key in ("failed1", "failed2", "failed_f"):  # a failed path at a culled pose is not tracked
+        assert (culled.pop(key) <= every.pop(key)).all()
+    assert culled.keys() == every.keys()
+    for key, values in culled.items():
+        np.testing.assert_array_equal(values, every[key], err_msg=key)
+    assert culled["m1"].min() == 0 and culled["m_f"].max() > 0
