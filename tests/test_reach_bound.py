@@ -76,7 +76,7 @@ def test_no_configuration_of_a_random_arm_leaves_the_bound(convention, joints, s
     assert_bound_holds(robot, frames)
 
 
-@pytest.mark.parametrize("name", [n for n in builtin_names() if not n.endswith("-urdf")])
+@pytest.mark.parametrize("name", [n for n in builtin_names() if "-urdf" not in n])
 def test_no_configuration_of_a_builtin_dh_arm_leaves_the_bound(name):
     rows, convention, tool = oracle.load_arm(oracle.BUILTIN_ROBOTS / f"{name}.toml")
     q = np.random.default_rng(5).uniform(-math.pi, math.pi, (CONFIGURATIONS, len(rows)))
@@ -189,7 +189,7 @@ def test_a_pose_study_chunk_with_culling_equals_the_chunk_without(monkeypatch):
             "lam": [0.0],
         }
     )
-    rows = pose_study.sample_poses(config)
+    rows, _ = pose_study.sample_poses(config)
     culled = pose_study.compute_chunk(config, rows)
     for module in (pose_study, posefailure):
         monkeypatch.setattr(module, "unreachable_poses", keep_every_pose)
