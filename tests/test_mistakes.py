@@ -29,13 +29,14 @@ def _reachable_targets(robot, count: int, seed: int) -> np.ndarray:
 
 
 # Mistake: robot 2 yawed by Rz(-ψ) in the coupled system. At ψ = 0° or 180° sin ψ = 0 hides it.
-# One asymmetric yaw for the PUMA (each yaw is a start solve of 20,736 paths), two for the planar.
+# One asymmetric yaw for the PUMA (each yaw and segment is a structure to compile), on the system
+# of test_solver's segment-2 case; two for the planar.
 @pytest.mark.parametrize(
     "robot, segment, delta, a, yaw",
     [
         (PLANAR, "2", 1.606, 0.406, 37.0),
         (PLANAR, "2", 1.606, 0.406, -110.0),
-        pytest.param(PUMA, "3", 0.9, 0.5, 37.0, marks=pytest.mark.slow),
+        pytest.param(PUMA, "2", 0.84, 0.9, 37.0, marks=pytest.mark.slow),
     ],
     ids=["planar-37", "planar-minus110", "puma-37"],
 )

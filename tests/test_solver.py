@@ -99,19 +99,20 @@ def test_oracle_is_not_trivially_agreeing():
     assert np.count_nonzero(shifted != m_oracle) > 50
 
 
+# the PUMA's segment 2 at an asymmetric yaw, the system of test_mistakes' PUMA case (one compile)
 @pytest.mark.parametrize(
-    "robot, half, segment, delta, a",
+    "robot, half, segment, delta, a, yaw",
     [
-        (PLANAR, 2.0, "2", 1.606, 0.406),
-        (PLANAR, 2.0, "1", 1.87, 1.0),
-        (PUMA, 0.9, "3", 0.9, 0.5),
-        (PUMA, 0.9, "tool", 0.6, 0.3),
-        (PUMA, 0.9, "2", 0.84, 0.9),
+        (PLANAR, 2.0, "2", 1.606, 0.406, 180.0),
+        (PLANAR, 2.0, "1", 1.87, 1.0, 180.0),
+        (PUMA, 0.9, "3", 0.9, 0.5, 180.0),
+        (PUMA, 0.9, "tool", 0.6, 0.3, 180.0),
+        (PUMA, 0.9, "2", 0.84, 0.9, 37.0),
     ],
 )
-def test_coupled_equals_decomposed(robot, half, segment, delta, a):
+def test_coupled_equals_decomposed(robot, half, segment, delta, a, yaw):
     points = np.random.default_rng(7).uniform(-half, half, (1000, robot.dim))
-    grasp = api.Grasp(delta, a, segment)
+    grasp = api.Grasp(delta, a, segment, yaw2_deg=yaw)
     dec = api.solve_post_failure(robot, points, grasp, method="decomposed")
     cou = api.solve_post_failure(robot, points, grasp, method="coupled")
     ok = (dec.failed == 0) & (cou.failed == 0)
