@@ -285,6 +285,11 @@ def test_reach_page_is_linked_and_states_w1_both_counts_and_volumes(site):
     assert "K = 4 poses" in page and "voxels of 0.3 m" in page
     assert "joint limits only (no collisions)" in page and "no self-collision" in page
     assert f"failed paths (after the retries) {f['failed_paths']}" in page
+    assert f["poses_culled"] > 0
+    assert (
+        f"poses proven out of reach (m = 0, not tracked: model.reach_bound) {f['poses_culled']}"
+        in page
+    )
     assert "coopws reach ur5-pose --voxel 0.3 --orientations 4 --seed 0" in page
 
 

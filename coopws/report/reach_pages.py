@@ -262,6 +262,7 @@ def _run_items(b, rm: ReachMap) -> list:
         ["voxels in the grid", f["voxels"]],
         ["voxels solved (nearest point within the arm's reach bound)", f["voxels_solved"]],
         ["paths tracked", f["paths"]],
+        ["poses proven out of reach (m = 0, not tracked: model.reach_bound)", f["poses_culled"]],
         ["failed paths (after the retries)", f["failed_paths"]],
         ["voxels with a failed path", len(failed)],
         ["seconds (wall, this run)", f"{m['seconds']:.3g}"],
