@@ -3,11 +3,15 @@ ever sees one half-written."""
 
 from __future__ import annotations
 
-import fcntl
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # Windows: no flock, so the blocks run unlocked
+    fcntl = None
 
 
 def cache_dir() -> Path:
@@ -33,12 +37,20 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
 def exclusive(lock: Path) -> Iterator[None]:
     """Run the block holding an exclusive lock on the file ``lock`` (created if missing), so that
     processes needing the same cache entry at once compute it once: the others wait, then read it.
-    Where the file system has no locks (some network mounts) the block runs unlocked. Never nest
-    two blocks on one file in one process: the second would wait on the first."""
-    lock.parent.mkdir(parents=True, exist_ok=True)
-    with open(lock, "a") as handle:  # closing it releases the lock
+    Where there is no lock to take (no flock, as on Windows; a read-only cache; a file system
+    without locks, as some network mounts) the block runs unlocked: the work may then be done
+    twice, never half-written (``atomic_write``). Never nest two blocks on one file in one process:
+    the second would wait on the first."""
+    try:
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(lock, "a")  # closing it releases the lock
+    except OSError:
+        yield
+        return
+    with handle:
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX)
+            if fcntl is not None:
+                fcntl.flock(handle, fcntl.LOCK_EX)
         except OSError:
             pass
         yield

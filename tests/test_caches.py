@@ -188,3 +188,16 @@ def test_processes_needing_one_uncompiled_structure_at_once_compile_it_in_turn(m
     _at_once(lambda: kernels_for(system))
     (b1, e1), (b2, e2) = sorted(spans)
     assert e1 <= b2
+
+
+def test_a_finished_start_is_read_without_the_lock(monkeypatch):
+    """A cached start solution is read without taking its lock file (a read-only cache, a shared
+    one on a file system without locks)."""
+    system = ik_system(load_robot("planar2"))
+    first = start_solution(system, seed=0)
+
+    def no_lock(path):
+        raise AssertionError(f"locked {path} to read a finished entry")
+
+    monkeypatch.setattr(start, "exclusive", no_lock)
+    np.testing.assert_array_equal(start_solution(system, seed=0).solutions, first.solutions)

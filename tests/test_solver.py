@@ -48,6 +48,7 @@ def test_start_solve_counts_and_second_independent_solve(system, expected):
         assert start.stats["nonsingular_solutions"] == expected[0]
     else:
         assert start.stats["witness"] == 1 and start.stats["monodromy_added"] == expected[0] - 1
+        assert "witness_short_of" not in start.stats  # the loops alone found them
     again, stats = solve_total_degree(
         system, start.p_star, np.random.default_rng(12345), TOTAL_DEGREE_OPTIONS
     )
@@ -215,6 +216,19 @@ def test_second_run_compiles_nothing(tmp_path):
     # and the total-degree ones by the helper process of the first use, meanwhile: here they came
     # from the cache
     assert first[-3:] == [0, 0, 0]
+
+
+def test_a_witness_start_that_falls_short_is_completed_by_a_total_degree_run(monkeypatch):
+    """Monodromy loops that stop early (here: none at all) leave fewer solutions than robot 1's
+    IK count times robot 2's; the start solve then runs the total degree at the same p*."""
+    from coopws.numerics import start
+
+    def no_loops(system, p_star, solutions, rng, *limits):
+        return solutions, {"monodromy_loops": 0, "monodromy_added": 0}
+
+    monkeypatch.setattr(start, "monodromy_complete", no_loops)
+    found = start_solution(coupled_system(PLANAR, "2", PLANAR, 180.0), seed=0, use_cache=False)
+    assert found.count == 4 and found.stats["witness_short_of"] == 4
 
 
 def _random_pair(seed):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import subprocess
 import sys
 import time
@@ -255,12 +256,11 @@ def start_solution(
     if not use_cache:
         return _solve_start(system, seed)
     path = start_path(system, seed)
+    if path.exists():  # no lock to read a finished entry (the cache may be read-only)
+        return _load_start(system, seed, path)
     with exclusive(path.with_suffix(".lock")):
-        if path.exists():
-            with np.load(path) as z:
-                return StartSolution(
-                    system.digest, seed, z["p_star"], z["solutions"], json.loads(str(z["stats"]))
-                )
+        if path.exists():  # another process solved it while this one waited
+            return _load_start(system, seed, path)
         result = _solve_start(system, seed)
         path.parent.mkdir(parents=True, exist_ok=True)
 
@@ -277,6 +277,13 @@ def start_solution(
     return result
 
 
+def _load_start(system: PolynomialSystem, seed: int, path: Path) -> StartSolution:
+    with np.load(path) as z:
+        return StartSolution(
+            system.digest, seed, z["p_star"], z["solutions"], json.loads(str(z["stats"]))
+        )
+
+
 def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
     """Solve the start system at the seed's p*: total degree then monodromy, or from the
     system's witness by monodromy."""
@@ -290,6 +297,12 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
         solutions, loop_stats = monodromy_complete(
             system, p_star, solutions, rng, WITNESS_QUIET_LOOPS, WITNESS_MAX_LOOPS
         )
+        expected = math.prod(start_solution(f, seed).count for f in system.factors)
+        if system.factors and solutions.shape[0] < expected:  # the loops stopped short
+            found, stats = solve_total_degree(system, p_star, rng)
+            merged = np.vstack([solutions, found])
+            solutions = merged[distinct(merged)]
+            stats["witness_short_of"] = expected
     stats.update(loop_stats)
     stats["solutions"] = int(solutions.shape[0])
     return StartSolution(system.digest, seed, p_star, solutions, stats)

@@ -108,6 +108,8 @@ def _written_split(system: PolynomialSystem) -> Split:
         [str(k) for k in symbols],
     ]
     digest = hashlib.sha256(json.dumps(payload).encode()).hexdigest()[:20]
-    structural = replace(system, name=f"structure:{digest}", coefficients=(), witness=None)
+    structural = replace(
+        system, name=f"structure:{digest}", coefficients=(), witness=None, factors=()
+    )
     values = np.array([value for _, value in system.coefficients], dtype=np.float64)
     return Split(Structure(structural, symbols, digest, product_form=True), values)

@@ -58,6 +58,10 @@ class PolynomialSystem:
         ``verify(x, params)`` -> (T, S) bool: which endpoints x (T, S, n) at parameter rows (T, p)
         solve the problem the square system stands for (a pose system's six task equations also
         hold where the tool reaches another pose); the others are failed paths (RESIDUAL).
+    factors : tuple of PolynomialSystem
+        Systems whose generic root counts multiply to this one's (the coupled system: robot 1's IK
+        and robot 2's): a start grown from the witness that falls short of it is completed by a
+        total-degree run.
     """
 
     name: str
@@ -67,6 +71,7 @@ class PolynomialSystem:
     coefficients: tuple[tuple[str, float], ...] = ()
     witness: Callable | None = field(default=None, compare=False)
     verify: Callable | None = field(default=None, compare=False)
+    factors: tuple[PolynomialSystem, ...] = field(default=(), compare=False)
 
     @property
     def n(self) -> int:
@@ -197,7 +202,11 @@ def coupled_system(
     name = f"coupled:{robot1.name}:{segment.label}:{robot2.name}:yaw{yaw2_deg:g}"
     params = tuple(target) + (delta, a)
     witness = partial(coupled_witness, tuple(equations), unknowns, params)
-    return PolynomialSystem(name, tuple(equations), unknowns, params, witness=witness)
+    # generically robot 1's IK solutions at Q times robot 2's at the grasp point
+    factors = (ik_system(robot1), ik_system(robot2))
+    return PolynomialSystem(
+        name, tuple(equations), unknowns, params, witness=witness, factors=factors
+    )
 
 
 QUATERNION = ("qw", "qx", "qy", "qz")
