@@ -10,6 +10,8 @@ a line of solutions that meets that joint's circle c² + s² = 1 in two points.
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 import sympy as sp
 
@@ -24,30 +26,47 @@ def coupled_witness(equations, unknowns, params, rng: np.random.Generator):
     ``unknowns`` (robot 1's (c, s) pairs, then robot 2's) and ``params`` (target, δ, a).
     RuntimeError when no attempt gives a regular point (robot 2's last joint does not move its
     task point)."""
-    dim = len(params) - 2
+    pieces = _pieces(equations, unknowns, params)
     for _ in range(ATTEMPTS):
-        witness = _attempt(equations, unknowns, params, dim, rng)
+        witness = _attempt(pieces, len(unknowns) // 2, len(params) - 2, rng)
         if witness is not None:
             return witness
     raise RuntimeError("coupled system: no witness (robot 2's last joint does not move its point)")
 
 
-def _attempt(equations, unknowns, params, dim, rng):
+@cache
+def _pieces(equations, unknowns, params):
+    """The witness's steps as numeric functions, built once per system (the monodromy loops draw
+    two witnesses each): robot 1's target from the drawn angles; the grasp equations' matrix A and
+    right side b in (δ[, a], robot 2's last c, s) from the drawn angles (and a, in the plane); every
+    equation's value."""
+    dim = len(params) - 2
+    target, (delta, a) = params[:dim], params[dim:]
+    drawn = list(unknowns[:-2]) + ([] if dim == 3 else [a])
+    roots = [
+        -equations[dim + i].subs(target[i], 0) / sp.diff(equations[dim + i], target[i])
+        for i in range(dim)
+    ]
+    # in the plane the grasp gives 2 equations: a is drawn, δ and the last (c, s) solved for
+    variables = ([delta, a] if dim == 3 else [delta]) + list(unknowns[-2:])
+    A, b = sp.linear_eq_to_matrix(list(equations[:dim]), variables)
+    return (
+        sp.lambdify(drawn, roots),
+        sp.lambdify(drawn, A),
+        sp.lambdify(drawn, b),
+        sp.lambdify(list(unknowns) + list(params), list(equations)),
+    )
+
+
+def _attempt(pieces, joints, dim, rng):
     """One draw: (p, x), or None where the draw is degenerate."""
-    joints = len(unknowns) // 2
+    target_of, A_of, b_of, equations_at = pieces
     theta = rng.uniform(-np.pi, np.pi, joints) + 1j * WITNESS_IMAG * rng.standard_normal(joints)
     x = np.column_stack([np.cos(theta), np.sin(theta)]).ravel()
-    known = dict(zip(unknowns[:-2], x[:-2]))
-    target = params[:dim]
-    p_target = [_linear_root(equations[dim + i].subs(known), target[i]) for i in range(dim)]
-    delta, a = params[dim:]
-    # in the plane the grasp gives 2 equations: a is drawn, δ and the last (c, s) solved for
-    free = [delta, a] if dim == 3 else [delta]
-    p_a = {} if dim == 3 else {a: complex(rng.uniform(0.2, 0.8), 0.3 * rng.standard_normal())}
-    grasp = [sp.expand(eq.subs(known).subs(p_a)) for eq in equations[:dim]]
-    variables = [*free, *unknowns[-2:]]
-    A, b = sp.linear_eq_to_matrix(grasp, variables)
-    A, b = np.array(A, dtype=complex), np.array(b, dtype=complex).ravel()
+    a_drawn = [] if dim == 3 else [complex(rng.uniform(0.2, 0.8), 0.3 * rng.standard_normal())]
+    drawn = [*x[:-2], *a_drawn]
+    A = np.array(A_of(*drawn), dtype=complex)
+    b = np.array(b_of(*drawn), dtype=complex).ravel()
     v0 = np.linalg.lstsq(A, b, rcond=None)[0]
     _, sigma, vh = np.linalg.svd(A)
     if sigma[-1] < 1e-8 * sigma[0]:
@@ -58,15 +77,8 @@ def _attempt(equations, unknowns, params, dim, rng):
     if len(roots) != 2:
         return None  # the line is isotropic: its points are on no circle or all
     v = v0 + rng.choice(roots) * direction
-    values = {**dict(zip(variables, v)), **p_a}
-    p = np.array([*p_target, complex(values[delta]), complex(values[a])])
+    a_value = v[1] if dim == 3 else a_drawn[0]
+    p = np.array([*np.array(target_of(*drawn), dtype=complex), v[0], a_value])
     x[-2:] = v[-2:]
-    point = {**dict(zip(unknowns, x)), **dict(zip(params, p))}
-    residual = max(abs(complex(eq.subs(point))) for eq in equations)
+    residual = np.abs(np.array(equations_at(*x, *p), dtype=complex)).max()
     return (p, x) if residual <= RESIDUAL_TOL * max(1.0, np.abs(p).max()) else None
-
-
-def _linear_root(expr, symbol) -> complex:
-    """The root of ``expr``, linear in ``symbol`` once the angles are substituted."""
-    slope = complex(sp.diff(expr, symbol))
-    return -complex(expr.subs(symbol, 0)) / slope

@@ -299,10 +299,10 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
         )
         expected = math.prod(start_solution(f, seed).count for f in system.factors)
         if system.factors and solutions.shape[0] < expected:  # the loops stopped short
-            found, stats = solve_total_degree(system, p_star, rng)
+            found, total_degree_stats = solve_total_degree(system, p_star, rng)
             merged = np.vstack([solutions, found])
             solutions = merged[distinct(merged)]
-            stats["witness_short_of"] = expected
+            stats.update(total_degree_stats, witness_short_of=expected)
     stats.update(loop_stats)
     stats["solutions"] = int(solutions.shape[0])
     return StartSolution(system.digest, seed, p_star, solutions, stats)
