@@ -23,7 +23,7 @@ import numpy as np
 
 from coopws import api
 from tests import oracle_pose as oracle
-from tests.test_pose import UR, limit_distance, oracle_solutions, pose_rows
+from tests.oracle_pose import UR, limit_distance, oracle_solutions, pose_rows
 from tests.test_pose_failure import DELTA, arm, expected
 
 ROBOTS = Path(__file__).parent.parent / "coopws" / "data" / "robots"

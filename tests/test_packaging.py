@@ -106,3 +106,12 @@ def test_the_editable_install_prints_no_warning(tmp_path):
         cwd=tmp_path,
     )
     assert read.stdout.strip() == "True", read.stderr
+
+
+@pytest.mark.parametrize("module", sorted(p.stem for p in (ROOT / "benchmarks").glob("*.py")))
+def test_every_benchmark_module_imports(module):
+    """`make bench` is not run by the suite; an import it lost (a helper moved between test
+    modules) would otherwise surface only there."""
+    import importlib
+
+    importlib.import_module(f"benchmarks.{module}")
