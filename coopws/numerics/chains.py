@@ -11,15 +11,20 @@ WITNESS_IMAG = 0.5  # spread of the witness angles' imaginary parts
 
 
 def tool_frames(chain, cs: np.ndarray) -> np.ndarray:
-    """Tool frames (..., 4, 4) complex at (c, s) pairs (..., 12), interleaved as the unknowns."""
+    """The top three rows (..., 3, 4) of the tool frames, complex, at (c, s) pairs (..., 12),
+    interleaved as the unknowns."""
     cs = np.asarray(cs, dtype=complex)
-    frame = np.broadcast_to(np.asarray(chain[0], dtype=complex), cs.shape[:-1] + (4, 4))
+    lead = cs.shape[:-1]
+    frame = np.broadcast_to(np.asarray(chain[0], dtype=complex)[:3], lead + (3, 4)).copy()
     for k in range(6):
-        turn = np.zeros(cs.shape[:-1] + (4, 4), dtype=complex)
-        c, s = cs[..., 2 * k], cs[..., 2 * k + 1]
-        turn[..., 0, 0], turn[..., 0, 1], turn[..., 1, 0], turn[..., 1, 1] = c, -s, s, c
-        turn[..., 2, 2] = turn[..., 3, 3] = 1.0
-        frame = frame @ turn @ np.asarray(chain[k + 1])
+        # · Rz(θ): columns 0 and 1 rotate; then · M_k as one matrix product over every row (a
+        # batched product of small matrices costs a call per matrix)
+        c, s = cs[..., 2 * k, None], cs[..., 2 * k + 1, None]
+        col0, col1 = frame[..., 0].copy(), frame[..., 1]
+        frame[..., 0] = c * col0 + s * col1
+        frame[..., 1] = c * col1 - s * col0
+        after = np.asarray(chain[k + 1], dtype=complex)
+        frame = (frame.reshape(-1, 4) @ after).reshape(frame.shape)
     return frame
 
 
@@ -42,8 +47,8 @@ def reaches_target(chain, x: np.ndarray, params: np.ndarray, tol: float = 1e-6) 
     target = np.zeros(params.shape[:-1] + (3, 4), dtype=complex)
     target[..., :3] = quaternion_rotations(params[..., 3:])
     target[..., 3] = params[..., :3]
-    error = np.abs(frames[..., :3, :] - target[:, None]).max(axis=(-2, -1))
-    scale = np.maximum(1.0, np.abs(frames[..., :3, :]).max(axis=(-2, -1)))
+    error = np.abs(frames - target[:, None]).max(axis=(-2, -1))
+    scale = np.maximum(1.0, np.abs(frames).max(axis=(-2, -1)))
     return error <= tol * scale
 
 
