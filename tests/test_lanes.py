@@ -15,7 +15,7 @@ from coopws.numerics import lanes, tracking
 from coopws.numerics.kernel_runtime import LANES, factorisation_size, lane_layout
 from coopws.numerics.kernels import kernels_for
 from coopws.numerics.solve import Solver
-from coopws.numerics.systems import coupled_system, ik_system
+from coopws.numerics.systems import coupled_system, ik_system, pose_system
 from coopws.numerics.tracker import ReturnCode, TrackerOptions
 
 from .support import arm_toml, random_arm
@@ -36,6 +36,8 @@ SYSTEMS = {
     "puma coupled tool": lambda: coupled_system(PUMA, "tool", PUMA, 180.0),
     "general 3R": lambda: ik_system(_general_arm(5)),
 }
+# the steps test also takes a pose system: 12 unknowns, whose endpoint loops over its unit solves
+STEP_SYSTEMS = {**SYSTEMS, "ur5 pose": lambda: pose_system(load_robot("ur5-pose"))}
 
 
 def _block(system, x, t, data, mask):
@@ -57,9 +59,9 @@ def _rows(B, row, count):
     return parts[:, 0] + 1j * parts[:, 1]
 
 
-@pytest.mark.parametrize("name", SYSTEMS)
+@pytest.mark.parametrize("name", STEP_SYSTEMS)
 def test_lane_steps_equal_the_scalar_steps_per_lane(name):
-    system = SYSTEMS[name]()
+    system = STEP_SYSTEMS[name]()
     bound = kernels_for(system).param
     hom = bound.steps
     n, ndata = system.n, 2 * len(system.params)

@@ -20,9 +20,11 @@ complements get LU loops instead (``dense_factor``): unrolled, their code grows 
 Where the factorisation is unrolled, the parameter homotopy also gets lane steps (``LaneSteps``:
 ``velocity``, ``newton`` with the update, ``chord``, ``endpoint``): the same straight-line body once
 per lane in a loop over the LANES lanes of a lane block (``kernel_runtime.lane_layout``), which the
-compiler vectorises across paths. The lanes and the scalar steps do the same IEEE operations per
-path (no FMA contraction: the compiler fuses packed and scalar code differently), so a path's result
-does not depend on whether it ran in a lane.
+compiler vectorises across paths; ``newton`` and ``endpoint`` go on from what one lane
+factorisation (``{prefix}_lanes_factor``) leaves in the block, so that code is compiled once. The
+lanes and the scalar steps do the same IEEE operations per path (no FMA contraction: the compiler
+fuses packed and scalar code differently), so a path's result does not depend on whether it ran
+in a lane.
 
 The module is the same for every system of a structure (``coopws.numerics.structure``);
 ``coopws.numerics.kernels`` writes, loads and compiles it.
@@ -42,6 +44,7 @@ from .homotopies import (
     param_parts,
     total_degree_parts,
 )
+from .kernel_runtime import factorisation_size
 from .structure import split
 from .unrolled_lu import UnrolledLU
 
@@ -68,11 +71,11 @@ def _load(mem, names):
     ]
 
 
-def _store_values(mem, target, names, zeros):
+def _store_values(mem, target, names, zeros, first=0):
     return [
         line
         for k, v in enumerate(names)
-        for line in mem.store(target, k, "0j" if v in zeros else v)
+        for line in mem.store(target, first + k, "0j" if v in zeros else v)
     ]
 
 
@@ -82,7 +85,8 @@ class _Unrolled(NamedTuple):
 
     full: list  # H, J, T from the inputs' locals
     residual: list  # H alone
-    factor_and_velocity: list  # the factorisation and the velocity's solve
+    factor: list  # the factorisation
+    velocity_solve: list  # the velocity's solve with it
     velocity: list  # the velocity's names
     update: list  # the Newton step's solve with the stored factorisation
     step: list  # the Newton step's names
@@ -94,6 +98,7 @@ def _unrolled(parts: Parts, pairs: int, full: list, zeros: set) -> _Unrolled:
     n = len(parts.H)
     la = UnrolledLU(n, pairs, zeros)
     la.factor()
+    factor, la.lines = la.lines, []
     negated = []
     for i in range(n):
         if f"T_{i}" in zeros:
@@ -102,14 +107,14 @@ def _unrolled(parts: Parts, pairs: int, full: list, zeros: set) -> _Unrolled:
             la._emit(f"g_{i} = -T_{i}")
             negated.append(f"g_{i}")
     vel = la.solve(negated, "a")
-    factor_and_velocity = la.lines
-    la.lines = []
+    velocity_solve, la.lines = la.lines, []
     upd = la.solve([f"H_{i}" for i in range(n)], "b")
     residual, _ = evaluation(parts, with_jacobian=False)
     return _Unrolled(
         full,
         residual,
-        factor_and_velocity,
+        factor,
+        velocity_solve,
         vel,
         la.lines,
         [la._value(v) for v in upd],
@@ -124,10 +129,7 @@ def _steps_source(parts: Parts, prefix: str, u: _Unrolled, mem: Memory) -> list[
     read = parts.prelude(mem)
     step = _update_lines(mem, parts.unknowns, u.step)
     velocity = (
-        read + u.full + u.factor_and_velocity + _store_values(mem, "vel", u.velocity, u.zeros)
-    )
-    newton = (
-        velocity + u.update + _store(mem, u.stored) + step + mem.result("select(ok, size, -1.0)")
+        read + u.full + u.factor + u.velocity_solve + _store_values(mem, "vel", u.velocity, u.zeros)
     )
     chord = (
         read
@@ -139,46 +141,102 @@ def _steps_source(parts: Parts, prefix: str, u: _Unrolled, mem: Memory) -> list[
         + mem.result("size")
     )
     if mem.lanes:
-        return [
-            (
-                "LANE_SIG",
-                mem.function(
-                    f"{prefix}_lanes_velocity", "", velocity + mem.result("select(ok, 0.0, -1.0)")
-                ),
-            ),
-            ("LANE_SIG", mem.function(f"{prefix}_lanes_newton", "", newton)),
-            ("LANE_SIG", mem.function(f"{prefix}_lanes_chord", "", chord)),
-        ]
-    newton = (
-        velocity
-        + ["    if not update:", "        return select(ok, 0.0, -1.0)"]
-        + newton[len(velocity) :]
-    )
+        return _lane_steps_source(parts, prefix, u, mem, read, velocity, chord, step)
+    newton = velocity + ["    if not update:", "        return select(ok, 0.0, -1.0)"]
+    newton += u.update + _store(mem, u.stored) + step + mem.result("select(ok, size, -1.0)")
     return [
         ("NEWTON_SIG", mem.function(f"{prefix}_newton", "xv, t, data, vel, F, update", newton)),
         ("CHORD_SIG", mem.function(f"{prefix}_chord", "xv, t, data, F", chord)),
     ]
 
 
+class _Kept(NamedTuple):
+    """Where the lane factorisation (``{prefix}_lanes_factor``) leaves its values in F: the
+    factorisation's (``stored``), then H, T and the Jacobian's non-zero entries."""
+
+    names: list  # (name, is a flag), in F's order
+
+    @classmethod
+    def of(cls, parts: Parts, u: _Unrolled) -> _Kept:
+        n = len(parts.H)
+        values = [f"H_{i}" for i in range(n)] + [f"T_{i}" for i in range(n)]
+        values += [f"J_{i}_{j}" for i in range(n) for j in range(n)]
+        kept = cls(list(u.stored) + [(v, False) for v in values if v not in u.zeros])
+        assert len(kept.names) <= factorisation_size(n), "F cannot hold the lane factorisation"
+        return kept
+
+
+def _lane_steps_source(parts, prefix, u, mem, read, velocity, chord, step):
+    """The lane steps. ``velocity`` (three per RK4 step) keeps nothing; ``newton`` and ``endpoint``
+    call ``{prefix}_lanes_factor``, which leaves the Jacobian's factorisation, H, T and the
+    Jacobian in F (``_Kept``), and go on from what it left: so the Jacobian and its factorisation
+    are generated (and compiled: numba's typing grows faster than the code) twice, not four times
+    (half a pose structure's first use), with the same operations and so the same results."""
+    kept = _Kept.of(parts, u)
+    factor = (
+        read + u.full + u.factor + _store(mem, kept.names) + mem.result("select(ok, 0.0, -1.0)")
+    )
+    newton = (
+        _read_unknowns(parts, mem)
+        + _load_kept(mem, kept)
+        + u.velocity_solve
+        + _store_values(mem, "vel", u.velocity, u.zeros)
+        + u.update
+        + step
+        + mem.result("select(ok, size, -1.0)")
+    )
+    return [
+        ("LANE_SIG", mem.function(f"{prefix}_lanes_factor", "", factor)),
+        (
+            "LANE_SIG",
+            mem.function(
+                f"{prefix}_lanes_velocity", "", velocity + mem.result("select(ok, 0.0, -1.0)")
+            ),
+        ),
+        (
+            "LANE_SIG",
+            _after(f"{prefix}_lanes_factor", mem.function(f"{prefix}_lanes_newton", "", newton)),
+        ),
+        ("LANE_SIG", mem.function(f"{prefix}_lanes_chord", "", chord)),
+    ]
+
+
+def _after(first, function):
+    """``function``'s lines with a call of the lane step ``first`` before its lane loop."""
+    return function[:1] + [f"    {first}(B)"] + function[1:]
+
+
+def _read_unknowns(parts, mem):
+    return [f"    {x} = {mem.load('xv', i)}" for i, x in enumerate(parts.unknowns)]
+
+
+def _load_kept(mem, kept):
+    """Lines reading what the lane factorisation left in F, and whether it succeeded."""
+    return [f"    ok = {mem.load_real('out', 0)} == 0.0"] + _load(mem, kept.names)
+
+
 def _unrolled_endpoint(
     parts: Parts, prefix: str, pairs: int, u: _Unrolled, mem: Memory
 ) -> tuple[str, list]:
-    """endpoint: H, and cond_1(Hx) from n unit solves with a fresh unrolled factorisation. In lanes
-    H goes to the velocity rows and the condition number to the result row, and the unit solves are
-    written out one after another (a loop inside the lane loop would not vectorise); both do the
-    same operations on the same values. Beyond ``UNROLLED_UNIT_SOLVES`` unknowns the lanes loop over
-    the unit solves as the scalar step does: the unrolled solves' code grows as n^3 and its
-    compilation with it (43 s of a pose system's first use), for a step that runs once per path."""
+    """endpoint: H, and cond_1(Hx) from n unit solves with a fresh unrolled factorisation (in
+    lanes, the one ``{prefix}_lanes_factor`` leaves in F). In lanes H goes to the velocity rows and
+    the condition number to the result row, and the unit solves are written out one after another
+    (a loop inside the lane loop would not vectorise); both do the same operations on the same
+    values. Beyond ``UNROLLED_UNIT_SOLVES`` unknowns the lanes loop over the unit solves as the
+    scalar step does: the unrolled solves' code grows as n^3 and its compilation with it (43 s of a
+    pose system's first use), for a step that runs once per path."""
     n = len(parts.H)
-    endpoint = (
-        parts.prelude(mem)
-        + u.full
-        + _store_values(mem, "vel" if mem.lanes else "H", [f"H_{i}" for i in range(n)], u.zeros)
-    )
-    endpoint += _anorm(n, u.zeros)
     la = UnrolledLU(n, pairs, u.zeros)
     la.factor()
-    endpoint += la.lines + ["    inv_norm = 0.0"]
+    if mem.lanes:
+        assert la.factor_names() == u.stored  # the names the lane factorisation kept
+        endpoint = _read_unknowns(parts, mem) + _load_kept(mem, _Kept.of(parts, u))
+    else:
+        endpoint = parts.prelude(mem) + u.full
+    endpoint += _store_values(
+        mem, "vel" if mem.lanes else "H", [f"H_{i}" for i in range(n)], u.zeros
+    )
+    endpoint += _anorm(n, u.zeros) + ([] if mem.lanes else la.lines) + ["    inv_norm = 0.0"]
     la.lines = []
     if mem.lanes and n <= UNROLLED_UNIT_SOLVES:
         for j in range(n):
@@ -186,18 +244,21 @@ def _unrolled_endpoint(
             column = la.solve([f"e_{i}" for i in range(n)], "e")
             endpoint += la.lines + [_column_norm(la, column)]
             la.lines = []
-        lines = endpoint + mem.result("select(ok, anorm * inv_norm, np.inf)")
-        return "LANE_SIG", mem.function(f"{prefix}_lanes_endpoint", "", lines)
+        return "LANE_SIG", _lane_endpoint(prefix, mem, endpoint)
     column = la.solve([f"e_{i}" for i in range(n)], "e")
     unit = [f"    e_{i} = select(j == {i}, 1.0 + 0j, 0j)" for i in range(n)]
     endpoint += [f"    for j in range({n}):"] + indented(
         unit + la.lines + [_column_norm(la, column)]
     )
     if mem.lanes:
-        lines = endpoint + mem.result("select(ok, anorm * inv_norm, np.inf)")
-        return "LANE_SIG", mem.function(f"{prefix}_lanes_endpoint", "", lines)
+        return "LANE_SIG", _lane_endpoint(prefix, mem, endpoint)
     endpoint += ["    return anorm * inv_norm if ok else np.inf"]
     return "ENDPOINT_SIG", [f"def {prefix}_endpoint(xv, t, data, H, F):"] + endpoint
+
+
+def _lane_endpoint(prefix, mem, body):
+    lines = body + mem.result("select(ok, anorm * inv_norm, np.inf)")
+    return _after(f"{prefix}_lanes_factor", mem.function(f"{prefix}_lanes_endpoint", "", lines))
 
 
 def _column_norm(la, column):
