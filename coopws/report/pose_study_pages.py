@@ -3,7 +3,7 @@ R³ × SO(3) with what they assume, and per socket roll φ the position studies'
 (``omega_pages``), drawn from the rows of that roll.
 
 A pose study is a directory whose ``metadata.json`` says ``"kind": "pose-failure"``, with the
-samples, wcap, wf, omega and optimum tables (``study.pose_study``).
+samples, wcap, wf, omega, optimum and optimum_overall tables (``study.pose_study``).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from . import figures as F
 from .omega_pages import default_lam, fmt, helpers_page, lam_label, omega_page
 from .records import Link, Page, Prose, Section, slug
 
-TABLES = ("samples", "wcap", "wf", "omega", "optimum")
+TABLES = ("samples", "wcap", "wf", "omega", "optimum", "optimum_overall")
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,7 @@ class PoseStudy:
             if "roll" in frame
             else frame
             for name, frame in self.tables.items()
+            if name != "optimum_overall"  # over every roll: not one roll's
         }
         meta = {**self.meta, "study": roll_name(self.name, roll)}
         return Dataset(meta, tables, self.path)

@@ -7,7 +7,7 @@ SO(3) by Shoemake's map (``model.poses.quaternions_from_cube``); every measure i
 them (the Haar probability measure on SO(3), so m³), its SE |S| · std/√N (Sobol: the spread of the
 R replicate means, as for positions). The same samples serve every cell and
 helper, so the statistics of the position studies apply unchanged: ``study.tables`` builds the
-wcap, wf, omega and optimum tables, once per roll φ.
+wcap, wf, omega and optimum tables, once per roll φ, and the optimum over the rolls too.
 
 Per sample pose X: m1 = robot 1's in-limit configurations at X; m2 (W∩) = robot 2's at the same
 tool frame X, robot 2's base at Tx(δ)·Rz(ψ); m_f and n_pairs by decomposition at the mated socket
@@ -190,8 +190,10 @@ def pose_tables(
     config: PoseStudyConfig, samples, data: dict[str, np.ndarray]
 ) -> dict[str, pd.DataFrame]:
     """The samples table and the position studies' wcap, wf, omega and optimum tables, the last
-    three with a ``roll`` column (one block per φ, in the config's order); ``samples`` is
-    ``sample_poses``'s (rows, replicate labels or None)."""
+    three with a ``roll`` column (one block per φ, in the config's order: the site's per-φ maps),
+    and ``optimum_overall``: each helper's optimum over (ψ, δ, a, φ), ranked among the helpers;
+    the omega rows carry its ties (``tied_overall``, ``diff_se_overall``, ``is_optimum_overall``).
+    ``samples`` is ``sample_poses``'s (rows, replicate labels or None)."""
     rows, rep = samples
     m1 = data["m1"].astype(np.int64)
     cap = wcap_values(m1, data["m2"].astype(np.int64))
@@ -211,6 +213,14 @@ def pose_tables(
         blocks["optimum"].append(optimum.assign(roll=roll))
     for name, frames in blocks.items():
         tables[name] = pd.concat(frames, ignore_index=True)
+    overall, tables["optimum_overall"] = omega_tables(
+        config, data, m1, cap["wcap"], rep, cells=("yaw2", "delta", "a", "roll")
+    )
+    keys = ["robot2", "count", "lam", "segment", "yaw2", "delta", "a", "roll"]
+    ties = overall[[*keys, "tied", "diff_se", "is_optimum"]].rename(
+        columns=lambda c: c if c in keys else f"{c}_overall"
+    )
+    tables["omega"] = tables["omega"].merge(ties, on=keys, how="left", validate="one_to_one")
     return tables
 
 

@@ -53,15 +53,15 @@ def study_tables(
     return {name: conform(name, frame) for name, frame in tables.items()}
 
 
+def _values(study: StudyConfig, axis: str) -> tuple:
+    """The values along one axis of the arrays (``roll``: a pose study's socket rolls φ)."""
+    name = {"yaw2": "yaw2_deg", "segment": "segments", "roll": "roll_deg"}.get(axis, axis)
+    return getattr(study, name)
+
+
 def _rows(study: StudyConfig, *axes: str):
     """(index tuple, row dict) over the named axes of the arrays, in array order."""
-    values = {
-        "robot2": study.robot2,
-        "yaw2": study.yaw2_deg,
-        "delta": study.delta,
-        "a": study.a,
-        "segment": study.segments,
-    }
+    values = {axis: _values(study, axis) for axis in axes}
     for index in np.ndindex(*(len(values[axis]) for axis in axes)):
         yield index, {axis: values[axis][k] for axis, k in zip(axes, index)}
 
@@ -135,28 +135,35 @@ def omega_tables(
     wcap: np.ndarray,
     rep,
     gap_free: np.ndarray | None = None,
+    cells: tuple[str, ...] = ("yaw2", "delta", "a"),
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Ω_λ on the (ψ, δ, a) grid per (count, λ, segment, helper), and each helper's optimum over
+    """Ω_λ on the ``cells`` grid per (count, λ, segment, helper), and each helper's optimum over
     the feasible cells, ranked among the helpers; ``m1`` (N,), ``wcap`` (N, H, Y, D); ``gap_free``
-    (N, H, Y, D): m1_free outside W∩_free, for the collision-free counts (None: none)."""
+    (N, H, Y, D): m1_free outside W∩_free, for the collision-free counts (None: none). The counts
+    are (N, H, Y, D, A, G), or with ``cells`` (ψ, δ, a, roll) a pose study's (N, H, Y, D, A, G, P):
+    the optimum then ranges over the socket rolls φ too."""
     gap_all = m1.reshape(-1, 1, 1, 1) - wcap  # (N, H, Y, D): m1 outside W∩
-    infeasible = study.infeasible()  # (H, Y, D, A, G)
+    infeasible = study.infeasible()  # (H, Y, D, A, G), the same at every roll
+    shape = tuple(len(_values(study, axis)) for axis in cells)
     blocks = {}  # (count, λ, segment, helper) -> (Ω rows, optimum row)
     every = COUNTS | (FREE_COUNTS if gap_free is not None else {})
     for count, col in every.items():
-        counts = data[col]  # (N, H, Y, D, A, G)
+        counts = data[col]  # (N, H, Y, D, A, G[, P])
         gap = gap_free if count in FREE_COUNTS else gap_all
         for g, seg in enumerate(study.segments):
             at_best = {lam: [] for lam in study.lam}  # per helper, on the same samples
             for h, helper in enumerate(study.robot2):
                 reason = infeasible[h, ..., g]  # (Y, D, A)
+                reason = np.broadcast_to(
+                    reason.reshape(reason.shape + (1,) * (len(shape) - 3)), shape
+                )
                 grids = omega_grids(
-                    counts[:, h, ..., g], gap[:, h], study.lam, study.volume, rep, reason == ""
+                    counts[:, h, :, :, :, g], gap[:, h], study.lam, study.volume, rep, reason == ""
                 )
                 for grid in grids:
                     at_best[grid.lam].append(grid.at_best)
                     blocks[count, grid.lam, seg, helper] = _omega_rows(
-                        study, grid, helper, count, seg, reason
+                        study, grid, helper, count, seg, reason, cells
                     )
             for lam in study.lam:
                 rank, tied = rank_helpers(np.stack(at_best[lam], axis=1), study.volume, rep)
@@ -177,9 +184,11 @@ def omega_tables(
     )
 
 
-def _omega_rows(study: StudyConfig, grid, helper: str, count: str, seg: str, reason: np.ndarray):
-    """The Ω rows of one (count, λ, segment, helper) grid and its optimum row; ``reason`` (Y, D, A):
-    why each cell is infeasible ("" if not)."""
+def _omega_rows(
+    study: StudyConfig, grid, helper: str, count: str, seg: str, reason: np.ndarray, cells
+):
+    """The Ω rows of one (count, λ, segment, helper) grid over the ``cells`` axes and its optimum
+    row; ``reason`` (the grid's shape): why each cell is infeasible ("" if not)."""
     key = {"robot2": helper, "count": count, "lam": grid.lam, "segment": seg}
     rows = [
         _marked(
@@ -195,14 +204,11 @@ def _omega_rows(study: StudyConfig, grid, helper: str, count: str, seg: str, rea
             reason[i],
             ("omega", "omega_se", "diff_se"),
         )
-        for i, row in _rows(study, "yaw2", "delta", "a")
+        for i, row in _rows(study, *cells)
     ]
-    yb, db, ab = grid.best
     optimum = {
         **key,
-        "yaw2": study.yaw2_deg[yb],
-        "delta": study.delta[db],
-        "a": study.a[ab],
+        **{axis: _values(study, axis)[k] for axis, k in zip(cells, grid.best)},
         "omega": float(grid.value[grid.best]),
         "omega_se": float(grid.se[grid.best]),
         "n_tied": int(grid.tied.sum()),
