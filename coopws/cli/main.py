@@ -7,7 +7,6 @@ import argparse
 import ctypes
 import math
 import re
-import signal
 import sys
 from fractions import Fraction
 from pathlib import Path
@@ -16,7 +15,7 @@ from .. import __version__
 from ..errors import InputError, RunFault
 from ..model import units
 from ..model.poses import POSE_COLUMNS, check_poses, quaternion_from_rpy
-from . import robots_verb
+from . import robots_verb, view_verb
 from .options import add_min_lever, environment_of, failure_case, warn_short_lever
 from .points import read_points
 from .records import (
@@ -155,7 +154,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--study",
         type=Path,
         metavar="DATASET",
-        help="a study dataset directory: its samples as a point cloud coloured by m1",
+        help="a study dataset directory: its samples as a point cloud coloured by m1; a pose "
+        "study: its optimum's socket placement (δ, a, φ, ψ, segment, helper) at the pose given",
+    )
+    view.add_argument(
+        "--lam",
+        type=_float("--lam"),
+        help="with a pose study's --study: the λ of the optimum shown (default 1/3 when the "
+        "study has it, else its first)",
     )
     view.add_argument(
         "--port", type=int, default=8080, help="port on 127.0.0.1 (default 8080; 0: any free one)"
@@ -385,46 +391,6 @@ def _solve_post_failure(args, robot, points, grasp, obstacles) -> None:
         emit(record, args.json)
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
-def _stop_on_signals() -> None:
-    """Ctrl-C and SIGTERM stop the server cleanly, also where the parent left SIGINT ignored or
-    blocked (a script's background job inherits SIGINT ignored, and Python then keeps it so)."""
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _interrupt)
-
-
-def cmd_view(args) -> None:
-    """``coopws view``: serve the live 3D viewer until Ctrl-C."""
-    from .. import api
-    from ..viewer.app import ViewerApp
-
-    robot = api.load_robot(args.robot)
-    target = target_rows(args, robot)[0]
-    grasp = failure_case(args, robot)
-    # robot 2 as the grasp resolved it; before a failure the GUI may pick one later
-    robot2 = grasp.robot2 if grasp is not None else args.robot2
-    if robot.task == "pose":
-        from ..viewer.pose import PoseViewerApp
-
-        if args.study is not None:
-            raise InputError("--study", str(args.study), "studies are of position arms")
-        app = PoseViewerApp(robot, target, grasp, robot2, args.yaw2, port=args.port)
-    else:
-        app = ViewerApp(robot, target, grasp, robot2, args.yaw2, args.study, args.port)
-    _stop_on_signals()
-    # a Ctrl-C right after the address is printed, before serve_forever's own handler, stops cleanly
-    try:
-        print(f"coopws view: serving {app.url} (Ctrl-C stops)", flush=True)
-        app.serve_forever()
-    except KeyboardInterrupt:
-        app.stop()
-    print("coopws view: stopped", flush=True)
-
-
 def cmd_site(args) -> None:
     """``coopws site``: render the static report from the datasets; prints its index page."""
     from ..report.site import build_site
@@ -458,7 +424,7 @@ def main(argv=None) -> int:
         {
             "robots": robots_verb.cmd_robots,
             "solve": cmd_solve,
-            "view": cmd_view,
+            "view": view_verb.cmd_view,
             "site": cmd_site,
             **handlers(),
         }[args.verb](args)

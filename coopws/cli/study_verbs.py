@@ -1,12 +1,11 @@
-"""CLI verbs for studies: precompute, measure, query (registered by coopws.cli.main)."""
+"""CLI verbs for studies: precompute, measure, reach (registered by coopws.cli.main; query is
+``cli.query``'s)."""
 
 from __future__ import annotations
 
 import json
 import sys
 from pathlib import Path
-
-import numpy as np
 
 from ..errors import InputError
 from .options import add_min_lever
@@ -100,30 +99,9 @@ def add_study_verbs(verbs, add_failure_args, number, seed) -> None:
     rea.add_argument("--scheduler", help="'local' for a Dask LocalCluster, or a scheduler ADDRESS")
     rea.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    que = verbs.add_parser(
-        "query",
-        help="answer from a finished dataset (Ω grid, optimum, ties)",
-        description="The optimum (δ*, a*) of Ω_λ per segment and λ, the cells statistically "
-        "tied with it, and the Ω grid, read from a finished dataset.",
-    )
-    que.add_argument(
-        "dataset", type=Path, help="a dataset directory written by `coopws precompute`"
-    )
-    que.add_argument(
-        "--lam", type=number("--lam"), help="one of the dataset's λ values, e.g. 1/3 (default: all)"
-    )
-    que.add_argument("--segment", help="one of the dataset's segments (default: all)")
-    que.add_argument("--robot2", help="one of the dataset's helper arms (default: all, ranked)")
-    que.add_argument(
-        "--count",
-        choices=("held", "pairs", "held_free", "pairs_free"),
-        default="held",
-        help="m_f (held robot-1 configurations, default) or n_pairs; with _free: their "
-        "collision-free counts (a study with [collisions])",
-    )
-    que.add_argument(
-        "--json", action="store_true", help="one JSON object per (segment, λ), with the whole grid"
-    )
+    from .query import add_query_verb
+
+    add_query_verb(verbs, number)
 
 
 def cmd_precompute(args) -> None:
@@ -262,121 +240,10 @@ def _measure_line(key: str, value, record: dict) -> str:
     return f"{key}: {value}"
 
 
-def cmd_query(args) -> None:
-    """``coopws query``: the Ω optimum per (robot 2, segment, λ), its ties and the Ω grid, as
-    text or one JSON object each, filtered by --lam, --segment, --robot2 and --count."""
-    from ..study.dataset import load_dataset
-
-    ds = load_dataset(args.dataset)
-    omega, optimum = _selected(args, ds.tables["omega"], ds.tables["optimum"])
-    # the helpers of one (segment, λ) together, best first
-    optimum = optimum.sort_values(["segment", "lam", "helper_rank"], kind="stable")
-    n_helpers = ds.tables["optimum"]["robot2"].nunique()
-    for _, row in optimum.iterrows():
-        cells = omega[
-            (omega["lam"] == row["lam"])
-            & (omega["segment"] == row["segment"])
-            & (omega["robot2"] == row["robot2"])
-        ]
-        ties = cells[cells["tied"]]
-        if args.json:
-            print(json.dumps(_query_record(row, ties, cells)))
-        else:
-            print(_query_text(ds.meta["dataset"], row, ties, cells, n_helpers))
-
-
-def _selected(args, omega, optimum):
-    """The omega and optimum rows of --lam, --segment, --robot2 and --count; InputError naming the
-    option whose value the dataset does not have."""
-    if args.lam is not None:
-        lams = np.array(sorted(set(omega["lam"])))
-        if not np.any(np.isclose(lams, args.lam, atol=1e-9)):
-            raise InputError(
-                "--lam", args.lam, f"not in the dataset; has {', '.join(f'{v:g}' for v in lams)}"
-            )
-        omega = omega[np.isclose(omega["lam"], args.lam, atol=1e-9)]
-        optimum = optimum[np.isclose(optimum["lam"], args.lam, atol=1e-9)]
-    if args.segment is not None:
-        if args.segment not in set(omega["segment"]):
-            raise InputError(
-                "--segment",
-                args.segment,
-                f"not in the dataset; has {', '.join(sorted(set(omega['segment'])))}",
-            )
-        omega, optimum = (
-            omega[omega["segment"] == args.segment],
-            optimum[optimum["segment"] == args.segment],
-        )
-    if args.robot2 is not None:
-        helpers = list(dict.fromkeys(omega["robot2"]))
-        if args.robot2 not in helpers:
-            raise InputError(
-                "--robot2", args.robot2, f"not in the dataset; has {', '.join(helpers)}"
-            )
-        omega, optimum = (
-            omega[omega["robot2"] == args.robot2],
-            optimum[optimum["robot2"] == args.robot2],
-        )
-    if args.count not in set(omega["count"]):
-        raise InputError(
-            "--count", args.count, "not in the dataset: its study has no [collisions] checked"
-        )
-    return omega[omega["count"] == args.count], optimum[optimum["count"] == args.count]
-
-
-def _query_record(row, ties, cells) -> dict:
-    """One (robot 2, segment, λ) of ``coopws query --json``: the optimum, its ties and the grid."""
-    return {
-        "robot2": row["robot2"],
-        "helper_rank": int(row["helper_rank"]),
-        "helper_tied": bool(row["helper_tied"]),
-        "count": row["count"],
-        "lam": row["lam"],
-        "segment": row["segment"],
-        "yaw2": row["yaw2"],
-        "delta": row["delta"],
-        "a": row["a"],
-        "omega": row["omega"],
-        "omega_se": row["omega_se"],
-        "tied": ties[["yaw2", "delta", "a", "omega"]].to_dict("records"),
-        "grid": cells[["yaw2", "delta", "a", "omega", "omega_se"]].to_dict("records"),
-    }
-
-
-def _query_text(dataset: str, row, ties, cells, helpers: int) -> str:
-    """The optimum, its ties and the Ω grid (rows δ, columns a) as text."""
-    several_yaws = cells["yaw2"].nunique() > 1
-    psi = lambda t: f", ψ {t['yaw2']:g}°" if several_yaws else ""  # noqa: E731
-    rank = ""
-    if helpers > 1:  # helper_tied: its optimum's paired difference from the best within 2 SE
-        if row["helper_rank"] == 1:
-            tied = ", the best"
-        else:
-            tied = ", tied with the best" if row["helper_tied"] else ", below the best"
-        flag = bool(row["helper_tied"])
-        rank = f" (helper rank {row['helper_rank']} of {helpers}{tied}; helper_tied = {flag})"
-    lines = [
-        f"{dataset}: robot 2 {row['robot2']}{rank}, segment {row['segment']}, "
-        f"λ = {row['lam']:.6g}, count {row['count']}",
-        f"  optimum  δ* = {row['delta']:.4g}, a* = {row['a']:.4g}, ψ = {row['yaw2']:g}°: "
-        f"Ω = {row['omega']:.4f} ± {row['omega_se']:.4f}",
-        f"  tied with it (paired difference < 2 SE): {len(ties)} "
-        f"{'cell' if len(ties) == 1 else 'cells'}: "
-        + ", ".join(f"(δ {t['delta']:.4g}, a {t['a']:.4g}{psi(t)})" for _, t in ties.iterrows()),
-    ]
-    for yaw, grid in cells.groupby("yaw2"):
-        table = grid.pivot(index="delta", columns="a", values="omega")
-        table.index = [f"δ={v:.4g}" for v in table.index]
-        table.columns = [f"a={v:.3g}" for v in table.columns]
-        lines += [
-            f"  Ω grid, ψ = {yaw:g}° (rows δ, columns a):",
-            table.to_string(float_format=lambda v: f"{v:.3f}"),
-        ]
-    return "\n".join(lines)
-
-
 def handlers() -> dict:
     """The study verbs' functions by verb name, for ``cli.main``'s dispatch."""
+    from .query import cmd_query
+
     return {
         "precompute": cmd_precompute,
         "measure": cmd_measure,

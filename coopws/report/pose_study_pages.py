@@ -17,13 +17,11 @@ import pandas as pd
 
 from ..counts.measures import estimate
 from ..model.robots import robot_from_dict
-from ..study.dataset import Dataset
+from ..study.dataset import POSE_TABLES, Dataset
 from ..study.pose_config import KIND
 from . import figures as F
 from .omega_pages import default_lam, fmt, helpers_page, lam_label, omega_page
 from .records import Link, Page, Prose, Section, slug
-
-TABLES = ("samples", "wcap", "wf", "omega", "optimum", "optimum_overall")
 
 
 @dataclass(frozen=True)
@@ -86,7 +84,7 @@ def load_pose_study(path: Path) -> PoseStudy:
     """The pose study in directory ``path``."""
     path = Path(path)
     meta = json.loads((path / "metadata.json").read_text(encoding="utf-8"))
-    tables = {name: pd.read_parquet(path / f"{name}.parquet") for name in TABLES}
+    tables = {name: pd.read_parquet(path / f"{name}.parquet") for name in POSE_TABLES}
     return PoseStudy(path, meta, tables)
 
 
