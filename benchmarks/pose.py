@@ -24,6 +24,7 @@ import numpy as np
 from coopws import api
 from tests import oracle_pose as oracle
 from tests.oracle_pose import UR, limit_distance, oracle_solutions, pose_rows
+from tests.oracle_pose_batch import composed_counts, solutions_batch
 from tests.test_pose_failure import DELTA, arm, expected
 
 ROBOTS = Path(__file__).parent.parent / "coopws" / "data" / "robots"
@@ -60,7 +61,8 @@ def post_failure_cost(figures: dict, count: int = 2000, closed_form: int = 200) 
     (robot 1's pose IK, the sockets, robot 2's pose IK at every in-limit robot-1 configuration in
     one batch), beside the closed forms composed the same way (tests/test_pose_failure.py's
     ``expected``: Hawkins's UR IK, the socket in numpy, the UR IK at each mated socket) on the first
-    ``closed_form`` poses, and how many of those agree."""
+    ``closed_form`` poses, and how many of those agree; and the same closed forms over every pose
+    at once (tests/oracle_pose_batch.py)."""
     ur5 = arm("ur5-pose")
     q = oracle.random_in_limit_configurations(ur5[1], count, np.random.default_rng(2))
     T = oracle.dh_fk(ur5[1], q, *ur5[2:])
@@ -84,14 +86,19 @@ def post_failure_cost(figures: dict, count: int = 2000, closed_form: int = 200) 
         for t in range(closed_form)
     ]
     composed = time.perf_counter() - began
+    began = time.perf_counter()
+    m_f, n_pairs = composed_counts(ur5, ur5, solutions_batch(ur5, T), ("3", 0.5, 0.0, 180.0), DELTA)
+    batch = time.perf_counter() - began
     agree = sum((int(res.m_f[t]), int(res.n_pairs[t])) == c for t, c in enumerate(counts))
     key = "ur5-pose + ur5-pose after a failure (segment 3, a 0.5, δ 0.8), µs/pose"
     figures[f"{key}, 1 thread"] = 1e6 * seconds / count
     figures[f"{key}, of which robot 1's pose IK"] = 1e6 * ik1 / count
     figures[f"{key}, paths per pose"] = res.counts.paths / count
     figures[f"{key}, closed forms composed (numpy, 1 thread)"] = 1e6 * composed / closed_form
-    figures[f"{key}, held poses; (m_f, n_pairs) = closed forms'"] = (
-        f"{int((res.m_f > 0).sum())} of {count}; {agree} of {closed_form}"
+    figures[f"{key}, closed forms over all poses at once (numpy)"] = 1e6 * batch / count
+    figures[f"{key}, held poses; (m_f, n_pairs) = closed forms'; = the vectorised ones'"] = (
+        f"{int((res.m_f > 0).sum())} of {count}; {agree} of {closed_form}; "
+        f"{int(((res.m_f == m_f) & (res.n_pairs == n_pairs)).sum())} of {count}"
     )
 
 

@@ -435,20 +435,25 @@ def _abc(g):
     return 0.5 * (f0 - fpi), fh - C, C
 
 
+def wrist_geometry(rows, convention, tool):
+    """(the chain, the wrist centre in the tool frame, the centre in frame F4 (before Rz(θ4)),
+    which depends on θ1..θ3 only) of a spherical wrist; ValueError when the axes do not meet."""
+    chain = _chain(rows, convention, tool)
+    c_world, dist = wrist_centre(rows, convention, tool)
+    if not dist <= 1e-9:
+        raise ValueError("the last three axes do not meet in one point")
+    q_ref = np.array([0.3, -0.7, 1.1, 0.4, 0.9, -0.5])
+    before, Tref = _frames(chain, q_ref + chain[2])
+    c_tool = (np.linalg.inv(Tref) @ np.append(c_world, 1.0))[:3]
+    return chain, c_tool, np.linalg.inv(before[3]) @ np.append(c_world, 1.0)
+
+
 def spherical_wrist_ik(rows, convention, tool, T, return_residuals=False):
     """All real IK solutions of a 6R arm with a spherical wrist (Pieper) at tool pose T.
 
     Returns (q (k, 6) in (−π, π], sigma_min (k,)). Works for arbitrary first three DH rows."""
     T = np.asarray(T, dtype=float)
-    base, after, offsets = _chain(rows, convention, tool)
-    c_world, dist = wrist_centre(rows, convention, tool)
-    if not dist <= 1e-9:
-        raise ValueError("the last three axes do not meet in one point")
-    q_ref = np.array([0.3, -0.7, 1.1, 0.4, 0.9, -0.5])
-    before, Tref = _frames((base, after, offsets), q_ref + offsets)
-    c_tool = (np.linalg.inv(Tref) @ np.append(c_world, 1.0))[:3]
-    # the centre in frame F4 (before Rz(θ4)), which depends on θ1..θ3 only
-    c_f4 = np.linalg.inv(before[3]) @ np.append(c_world, 1.0)
+    (base, after, offsets), c_tool, c_f4 = wrist_geometry(rows, convention, tool)
     target_c = T @ np.append(c_tool, 1.0)
     p1 = (np.linalg.inv(base) @ target_c)[:3]  # in the frame of joint 1's rotation
     C1, C2, C3 = after[0], after[1], after[2]

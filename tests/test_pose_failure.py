@@ -1,13 +1,17 @@
 """Pose arms after a failure (README, "Pose arms after a failure") against an oracle that shares
 no code with coopws: robot 1's closed-form IK at the pose (``tests/oracle_pose.py``), the socket
-frame and robot 2's base written here in numpy from the oracle's own DH frames, then robot 2's
-closed-form IK at the mated socket frame."""
+frame and robot 2's base written there in numpy from the oracle's own DH frames, then robot 2's
+closed-form IK at the mated socket frame; over every pose at once by ``tests/oracle_pose_batch.py``,
+checked here against the loop oracle. POSE_ORACLE_POSES=3000 runs the issue's scale
+(BENCHMARKS.md)."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import time
+import zlib
 from dataclasses import replace
 
 import numpy as np
@@ -30,10 +34,12 @@ from .oracle_pose import (
     pose_rows,
     sockets,
 )
+from .oracle_pose_batch import composed_counts, in_limit_counts, solutions_batch
 from .support import run_cli
 
 DELTA = 0.8
-POSES = 200  # per robot pair, half FK of in-limit configurations, half box × SO(3)
+# per robot pair, half FK of in-limit configurations, half box × SO(3); the issue's scale: 3000
+POSES = int(os.environ.get("POSE_ORACLE_POSES", "300"))
 
 
 def flagged(q, sigma, rows) -> bool:
@@ -73,11 +79,11 @@ def coopws_flag(res, t, arm1, arm2) -> bool:
     return False
 
 
-def mating_gaps(res, arm1, arm2, case):
-    """Per listed pair: (socket vs this file's socket, robot 2's FK vs the mated socket), the max
-    of |Δp| (metres) and max |ΔR| entry."""
+def mating_gaps(res, arm1, arm2, case, poses):
+    """Per pair listed at ``poses``: (socket vs the oracle's socket, robot 2's FK vs the mated
+    socket), the max of |Δp| (metres) and max |ΔR| entry."""
     segment, a, roll, yaw = case
-    pairs = [p for t in range(res.m_f.size) for p in res.posture_pairs(t)]
+    pairs = [p for t in poses for p in res.posture_pairs(t)]
     if not pairs:
         return np.zeros(1), np.zeros(1), 0
     q1, q2 = np.array([p.q1 for p in pairs]), np.array([p.q2 for p in pairs])
@@ -100,39 +106,80 @@ CASES = [
 ]
 
 
+PAIRS = [("ur5-pose", "ur10-pose"), ("irb120-pose", "ur5-pose")]
+
+
+def targets(name1, n):
+    """n target frames of robot 1, the same in every run (a seed from the arm's name)."""
+    rng = np.random.default_rng(zlib.crc32(name1.encode()))
+    return oracle.random_targets(*arm(name1)[1:], n, rng)[0]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name1, name2", [("ur5-pose", "ur10-pose"), ("irb120-pose", "ur5-pose")])
+@pytest.mark.parametrize("name1, name2", PAIRS)
 def test_counts_match_the_composed_closed_forms(name1, name2):
     arm1, arm2 = arm(name1), arm(name2)
-    rng = np.random.default_rng(abs(hash(name1)) % 2**32)
-    T, _ = oracle.random_targets(*arm1[1:], POSES, rng)
+    T = targets(name1, POSES)
     rows = pose_rows(T)
-    solutions1 = [oracle_solutions(name1, *arm1[1:], T[t]) for t in range(POSES)]
-    mismatches, compared, held, started = [], 0, 0, time.time()
+    started = time.time()
+    solutions1 = solutions_batch(arm1, T)
+    mismatches, failed, held, oracle_seconds = [], [], 0, time.time() - started
     robot2 = api.load_robot(name2)
     for case in CASES:
         segment, a, roll, yaw = case
-        grasp = api.Grasp(DELTA, a, segment, yaw, robot2, roll)
-        res = api.solve_pose_failure(name1, rows, grasp)
-        assert res.failed.sum() == 0, case
+        res = api.solve_pose_failure(name1, rows, api.Grasp(DELTA, a, segment, yaw, robot2, roll))
+        failed += [(case, t, int(res.failed[t])) for t in np.flatnonzero(res.failed)]
         held += int((res.m_f > 0).sum())
-        for t in range(POSES):
-            m_f, n_pairs, flag = expected(arm1, arm2, solutions1[t], case)
-            compared += 1
-            if (int(res.m_f[t]), int(res.n_pairs[t])) != (m_f, n_pairs):
-                flag = flag or coopws_flag(res, t, arm1, arm2)
-                mismatches.append(
-                    (case, t, int(res.m_f[t]), m_f, int(res.n_pairs[t]), n_pairs, flag)
-                )
-        socket_gap, mate_gap, listed = mating_gaps(res, arm1, arm2, case)
+        began = time.time()
+        m_f, n_pairs = composed_counts(arm1, arm2, solutions1, case, DELTA)
+        oracle_seconds += time.time() - began
+        for t in np.flatnonzero((res.m_f != m_f) | (res.n_pairs != n_pairs)):
+            # the flags: the loop oracle's at this pose, and coopws's own solutions there
+            loop = expected(arm1, arm2, oracle_solutions(name1, *arm1[1:], T[t]), case)
+            flag = loop[2] or coopws_flag(res, t, arm1, arm2)
+            mismatches.append(
+                (case, t, int(res.m_f[t]), m_f[t], int(res.n_pairs[t]), n_pairs[t], flag)
+            )
+        socket_gap, mate_gap, listed = mating_gaps(res, arm1, arm2, case, range(min(POSES, 100)))
         assert max(socket_gap.max(), mate_gap.max()) <= 1e-9, (case, listed)
+    compared = POSES * len(CASES)
     print(
-        f"{name1} + {name2}: {compared} poses × cases, {len(mismatches)} mismatches, "
-        f"{time.time() - started:.0f} s"
+        f"{name1} + {name2}: {POSES} poses × {len(CASES)} cases = {compared} checks, "
+        f"{len(mismatches)} mismatches ({100 * (1 - len(mismatches) / compared):.3f} % agree; "
+        f"flagged {sum(m[-1] for m in mismatches)}), {held} held; "
+        f"{time.time() - started:.0f} s, the oracle {oracle_seconds:.0f} s: {mismatches}; "
+        f"failed paths (case, pose, paths): {failed}"
     )
+    assert not failed, failed
     assert all(m[-1] for m in mismatches), mismatches
     assert len(mismatches) <= compared // 1000, mismatches
     assert held >= compared // 20  # the helper holds often enough for the comparison to bite
+
+
+@pytest.mark.slow
+def test_the_vectorised_oracle_is_the_loop_oracle():
+    for name in ("ur5-pose", "ur10-pose", "irb120-pose"):
+        T = targets(name, 150)
+        q, keep = solutions_batch(arm(name), T)
+        for t in range(T.shape[0]):
+            loop, _ = oracle_solutions(name, *arm(name)[1:], T[t])
+            ours = q[t][keep[t]]
+            assert len(ours) == len(loop), (name, t)
+            if len(loop):  # the same solutions (modulo 2π), with the same in-limit counts
+                gap = np.abs(oracle.wrap(loop[:, None] - ours[None])).max(axis=-1)
+                assert gap.min(axis=1).max() < 1e-8, (name, t)
+                assert in_limit_counts(ours, arm(name)[1]).sum() == oracle.in_limit_count(
+                    loop, arm(name)[1]
+                )
+    for name1, name2 in PAIRS:
+        arm1, arm2 = arm(name1), arm(name2)
+        T = targets(name1, 8)
+        solutions1 = solutions_batch(arm1, T)
+        for case in CASES:
+            m_f, n_pairs = composed_counts(arm1, arm2, solutions1, case, DELTA)
+            for t in range(T.shape[0]):
+                loop = expected(arm1, arm2, oracle_solutions(name1, *arm1[1:], T[t]), case)
+                assert (m_f[t], n_pairs[t]) == loop[:2], (name1, case, t)
 
 
 def test_the_socket_rule_on_both_branches():
