@@ -13,10 +13,13 @@ from pathlib import Path
 import pytest
 
 from coopws.study.config import parse_study
+from coopws.study.pose_config import parse_pose_study
+from coopws.study.pose_study import pose_study
 from coopws.study.run import precompute
 
 from .support import COOPWS, study_toml
 from .support import SMALL as SMALL_STUDY
+from .test_pose_study import TINY
 
 ROOT = Path(__file__).resolve().parents[1]
 VERBS = ("robots", "solve", "measure", "query")
@@ -59,12 +62,18 @@ def readme_commands() -> list[str]:
     return commands
 
 
+# the README's pose study, as small: its helpers, rolls, segment 3 and λ = 1/3
+POSE = {**TINY, "name": "ur5-pose-failure", "delta": [0.8], "a": [0.5], "segments": ["3"]}
+POSE |= {"samples": 20, "lam": ["1/3"]}
+
+
 @pytest.fixture(scope="module")
 def datasets(tmp_path_factory):
     root = tmp_path_factory.mktemp("readme")
-    return {
+    studies = {
         name: precompute(parse_study(config), root, quiet=True) for name, config in SMALL.items()
     }
+    return studies | {POSE["name"]: pose_study(parse_pose_study(POSE), root, quiet=True)}
 
 
 def test_the_readme_has_the_commands():
@@ -76,7 +85,7 @@ def test_the_readme_has_the_commands():
 def test_readme_command_runs(command, datasets):
     args = shlex.split(command)[1:]
     args = [
-        str(datasets[m.group(1)]) if (m := re.fullmatch(r"datasets/(\w+)-<digest>", a)) else a
+        str(datasets[m.group(1)]) if (m := re.fullmatch(r"datasets/([\w-]+)-<digest>", a)) else a
         for a in args
     ]
     if args[0] == "measure":
