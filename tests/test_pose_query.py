@@ -114,3 +114,16 @@ def test_bad_view_of_a_pose_study_is_one_line_exit_2(dataset, capsys, robot, arg
     assert main(["view", robot, *args]) == 2
     out = capsys.readouterr()
     assert out.out == "" and len(out.err.strip().splitlines()) == 1 and field in out.err
+
+
+def test_a_pose_study_of_an_older_coopws_is_one_line(dataset, tmp_path, capsys):
+    import shutil
+
+    old = tmp_path / dataset.name
+    shutil.copytree(dataset, old)
+    (old / "optimum_overall.parquet").unlink()  # written before the optimum over the roll
+    assert main(["query", str(old)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "optimum_overall.parquet" in err
+    assert main(["site", "--datasets", str(old), "--out", str(tmp_path / "site")]) == 2
+    assert "rerun coopws precompute" in capsys.readouterr().err

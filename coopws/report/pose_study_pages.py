@@ -17,7 +17,7 @@ import pandas as pd
 
 from ..counts.measures import estimate
 from ..model.robots import robot_from_dict
-from ..study.dataset import POSE_TABLES, Dataset
+from ..study.dataset import Dataset, load_any_dataset
 from ..study.pose_config import KIND
 from . import figures as F
 from .omega_pages import default_lam, fmt, helpers_page, lam_label, omega_page
@@ -81,11 +81,10 @@ def is_pose_study(path: Path) -> bool:
 
 
 def load_pose_study(path: Path) -> PoseStudy:
-    """The pose study in directory ``path``."""
-    path = Path(path)
-    meta = json.loads((path / "metadata.json").read_text(encoding="utf-8"))
-    tables = {name: pd.read_parquet(path / f"{name}.parquet") for name in POSE_TABLES}
-    return PoseStudy(path, meta, tables)
+    """The pose study in directory ``path`` (``dataset.load_any_dataset``: one line if it is
+    unfinished or lacks a table)."""
+    ds = load_any_dataset(path)
+    return PoseStudy(ds.path, ds.meta, ds.tables)
 
 
 def pose_pages(b, ps: PoseStudy) -> list[Page]:

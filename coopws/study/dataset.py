@@ -95,6 +95,14 @@ def _metadata(path: Path) -> dict:
 
 
 def _tables(path: Path, names) -> dict[str, pd.DataFrame]:
+    """The named parquet tables; InputError naming a missing one (an older coopws wrote fewer)."""
+    for name in names:
+        if not (path / f"{name}.parquet").is_file():
+            raise InputError(
+                "dataset",
+                str(path),
+                f"has no {name}.parquet (an older coopws): rerun coopws precompute",
+            )
     try:
         return {name: pd.read_parquet(path / f"{name}.parquet") for name in names}
     except (OSError, ValueError) as exc:
