@@ -174,6 +174,9 @@ def test_the_site_has_the_pose_study_pages(tiny, tmp_path):
     measures = (out / "tiny-pose-pose-measures.html").read_text()
     assert "uniform in SO(3)" in measures and "socket · Rx(180°)" in measures
     assert "|Wf|(δ, a, φ) per failure case" in measures and "tiny-pose-pose-wcap" in measures
+    assert "The best socket over (ψ, δ, a, φ)" in measures
+    overall = pd.read_parquet(out / "data" / "tiny-pose-pose-optimum-overall.parquet")
+    pd.testing.assert_frame_equal(overall, table(directory, "optimum_overall"))
     for roll in ("0", "90"):
         omega = (out / f"tiny-pose-roll{roll}-omega.html").read_text()
         assert f"tiny-pose-roll{roll}-omega-held-seg3-r2ur10-pose" in omega

@@ -29,6 +29,17 @@ def fmt(value, se=None, digits=4) -> str:
     return f"{value:.{digits}g} ± {se:.2g}"
 
 
+# an optimum row's cell coordinates as table cells: ψ and φ in degrees, δ in metres, a
+_CELL_FORMATS = {"yaw2": "{:g}", "delta": "{:.4g}", "a": "{:.4g}", "roll": "{:g}"}
+
+
+def optimum_cells(r, axes=("yaw2", "delta", "a")) -> list:
+    """An optimum row's cell (``axes``: ψ, δ, a and a pose study's φ), its Ω ± SE and the number
+    of cells tied with it, as table cells."""
+    cells = [_CELL_FORMATS[axis].format(r[axis]) for axis in axes]
+    return cells + [fmt(r["omega"], r["omega_se"]), int(r["n_tied"])]
+
+
 def default_lam(lams: list[float]) -> float:
     """The λ the maps open at: 1/3, as the paper's tables, when the study has it."""
     return next((v for v in lams if math.isclose(v, 1 / 3, abs_tol=1e-9)), lams[0])

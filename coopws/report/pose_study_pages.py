@@ -1,6 +1,7 @@
 """The pages of a pose fault-tolerance study (``kind = "pose-failure"``): its measures in
-R³ × SO(3) with what they assume, and per socket roll φ the position studies' Ω_λ and helper pages
-(``omega_pages``), drawn from the rows of that roll.
+R³ × SO(3) with what they assume and the helpers ranked by their optimum over (ψ, δ, a, φ), and per
+socket roll φ the position studies' Ω_λ and helper pages (``omega_pages``), drawn from the rows of
+that roll.
 
 A pose study is a directory whose ``metadata.json`` says ``"kind": "pose-failure"``, with the
 samples, wcap, wf, omega, optimum and optimum_overall tables (``study.pose_study``).
@@ -20,7 +21,7 @@ from ..model.robots import robot_from_dict
 from ..study.dataset import Dataset, load_any_dataset
 from ..study.pose_config import KIND
 from . import figures as F
-from .omega_pages import default_lam, fmt, helpers_page, lam_label, omega_page
+from .omega_pages import default_lam, fmt, helpers_page, lam_label, omega_page, optimum_cells
 from .records import Link, Page, Prose, Section, slug
 
 
@@ -187,7 +188,41 @@ def measures_page(b, ps: PoseStudy) -> Page:
         )
     )
     page.sections.append(_wf_section(b, ps))
+    page.sections.append(_overall_section(b, ps))
     return page
+
+
+def _overall_section(b, ps: PoseStudy) -> Section:
+    """Per segment the helpers ranked by their optimum of Ω_λ (m_f) over (ψ, δ, a, φ), at every λ,
+    with the cells and helpers tied with it."""
+    opt = ps.tables["optimum_overall"]
+    held = opt[opt["count"] == "held"].sort_values(["segment", "lam", "helper_rank"], kind="stable")
+    rows = [
+        [
+            r["segment"],
+            lam_label(r["lam"]),
+            r["robot2"],
+            f"{r['helper_rank']}"
+            + (" (tied with the best)" if r["helper_tied"] and r["helper_rank"] > 1 else ""),
+            *optimum_cells(r, ("yaw2", "delta", "a", "roll")),
+        ]
+        for _, r in held.iterrows()
+    ]
+    header = ["segment", "λ", "robot 2", "rank", "ψ* (°)", "δ* (m)", "a*", "φ* (°)"]
+    return Section(
+        "The best socket over (ψ, δ, a, φ)",
+        [
+            b.table(
+                header + ["Ω* (m_f) ± SE, m³", "cells tied"],
+                rows,
+                caption="Each helper's optimum of Ω_λ over every cell and socket roll, ranked per "
+                "segment and λ on the same samples; cells tied: within 2 SE of the optimum "
+                "(paired), the optimum included. The per-φ maps are the Ω pages'.",
+                fid=f"{ps.name}-pose-optimum-overall",
+                data=opt,
+            )
+        ],
+    )
 
 
 def _wf_section(b, ps: PoseStudy) -> Section:
@@ -234,14 +269,14 @@ def _wf_section(b, ps: PoseStudy) -> Section:
 
 def pose_overview_section(b) -> Section:
     """The overview's table of the site's pose studies: |W1| and the best Ω_λ at λ = 1/3 (or the
-    first λ) per study, helper and roll, counting held configurations."""
+    first λ) over (ψ, δ, a, φ) per study and helper, counting held configurations."""
     rows = []
     for ps in b.poses:
         w1 = w1_rows(ps)[0][0][1]
-        opt = ps.tables["optimum"]
+        opt = ps.tables["optimum_overall"]
         lam = default_lam(sorted(set(float(v) for v in opt["lam"])))
         best = opt[(opt["count"] == "held") & np.isclose(opt["lam"], lam)]
-        best = best.loc[best.groupby(["robot2", "roll"], sort=False)["omega"].idxmax()]
+        best = best.loc[best.groupby("robot2", sort=False)["omega"].idxmax()]
         for _, r in best.iterrows():
             rows.append(
                 [
@@ -256,15 +291,15 @@ def pose_overview_section(b) -> Section:
                     fmt(r["omega"], r["omega_se"]),
                 ]
             )
-    header = ["pose study", "|W1| (m) ± SE, m³", "robot 2", "φ (°)", "λ", "segment", "δ*", "a*"]
+    header = ["pose study", "|W1| (m) ± SE, m³", "robot 2", "φ* (°)", "λ", "segment", "δ*", "a*"]
     return Section(
         "Pose fault-tolerance studies",
         [
             b.table(
                 header + ["Ω* (m_f) ± SE, m³"],
                 rows,
-                caption="Per helper and socket roll φ, the failure case (segment) whose optimum "
-                "Ω_λ is largest; poses uniform in robot 1's box × SO(3)",
+                caption="Per helper, the failure case (segment) whose optimum Ω_λ over (ψ, δ, a, "
+                "φ) is largest, and its socket roll φ*; poses uniform in robot 1's box × SO(3)",
             )
         ],
     )

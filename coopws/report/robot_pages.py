@@ -8,7 +8,7 @@ import pandas as pd
 
 from ..model.meshes import segment_chords
 from . import figures as F
-from .omega_pages import counts_shown, fmt, lam_label
+from .omega_pages import counts_shown, fmt, lam_label, optimum_cells
 from .pose_study_pages import pose_overview_section
 from .reach_pages import overview_section
 from .records import Link, Page, Prose, Section, slug
@@ -91,11 +91,7 @@ def index_page(b, robots) -> Page:
                 r["count"],
                 r["segment"],
                 lam_label(r["lam"]),
-                f"{r['yaw2']:g}",
-                f"{r['delta']:.4g}",
-                f"{r['a']:.4g}",
-                fmt(r["omega"], r["omega_se"]),
-                int(r["n_tied"]),
+                *optimum_cells(r),
             ]
             for _, r in opt.iterrows()
         ]
