@@ -151,7 +151,6 @@ def test_lane_tracker_ends_every_path_as_the_scalar_tracker(name, options, endin
     lanes.track_lanes_range(
         lanes.track_lanes,
         *hom.steps.lanes,
-        hom.steps.newton,
         starts,
         hom.rows(data),
         options.as_array(),

@@ -342,10 +342,9 @@ def _homotopy_source(parts: Parts, prefix: str, pairs: int) -> list[str]:
         lanes = Memory(len(parts.H), parts.ndata, lanes=True)
         newton, (_, chord) = _steps_source(parts, prefix, u, SCALAR)
         _, endpoint = _unrolled_endpoint(parts, prefix, pairs, u, SCALAR)
-        # the lanes replace the scalar chord and endpoint (the scalar newton starts each path):
-        # those two are compiled at their first use, if any (projective tracking, a comparison with
-        # the lanes)
-        functions = [newton, (None, chord), (None, endpoint)]
+        # the lanes replace the scalar steps: those are compiled at their first use, if any (a
+        # comparison with the lanes)
+        functions = [(None, newton[1]), (None, chord), (None, endpoint)]
         functions += _steps_source(parts, prefix, u, lanes) + [
             _unrolled_endpoint(parts, prefix, pairs, u, lanes)
         ]

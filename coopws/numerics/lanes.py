@@ -16,8 +16,6 @@ from numba import types
 from .kernel_runtime import (
     LANE_TYPE,
     LANES,
-    NEWTON_TYPE,
-    factorisation_size,
     lane_get,
     lane_layout,
     lane_set,
@@ -73,18 +71,21 @@ from .tracker import (
 _LANE_STATE_ROWS = 16
 # the lanes' points and RK4 stages k1..k3 in Y[(q * n + i) * LANES + l] (k4 is the block's velocity)
 _Y_X, _Y_K1, _Y_K2, _Y_K3 = range(4)
-# the lane steps (``kernels.LaneSteps``), then the scalar newton for each path's first velocity
-_LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, LANE_TYPE, NEWTON_TYPE)
+# the lane steps (``kernels.LaneSteps``)
+_LANE_HOMOTOPY = (LANE_TYPE, LANE_TYPE, LANE_TYPE, LANE_TYPE)
+# paths whose first velocity (at t = 0) is computed ahead, LANES at a time (``_first_velocities``)
+_WINDOW = 64
 # a worker's lane scratch (``_lane_buffers``): B, Y, the state, the refinement's block R and pending
-# paths, the scalar velocity and F of a path's first step
+# paths, the window's first velocities, their results and the window's first path
 _LANE_BUFFERS = (
     types.float64[::1],
     _C1,
     types.float64[:, ::1],
     types.float64[::1],
     types.int64[::1],
-    _C1,
-    _C1,
+    types.complex128[:, ::1],
+    types.float64[::1],
+    types.int64[::1],
 )
 # starts, data, opts, out_x, out_info
 _ARRAYS = (
@@ -96,6 +97,44 @@ _ARRAYS = (
 )
 
 
+@numba.njit(
+    types.void(
+        LANE_TYPE,
+        types.int64,
+        types.int64,
+        *_ARRAYS[:2],
+        types.float64[::1],
+        types.complex128[:, ::1],
+        types.float64[::1],
+    ),
+    **_hot,
+)
+def _first_velocities(lane_velocity, first, hi, starts, data, R, V, V_ok):
+    """The velocity at t = 0 of paths first .. first + _WINDOW - 1 (at most hi - 1), LANES at a
+    time in the lane block R, into V and V_ok (the step's result: < 0 where the start is singular):
+    what ``track_path``'s first newton computes, with the same operations, at a lane block's cost
+    rather than one scalar step's per path (and no scalar step to compile)."""
+    n_starts, n = starts.shape
+    row_x, row_t, row_data, row_v, _, row_out, _, _ = lane_layout(n, data.shape[1])
+    last = min(first + _WINDOW, hi)
+    for block in range(first, last, LANES):
+        count = min(LANES, last - block)
+        for p in range(LANES):
+            k = block + min(p, count - 1)  # spare lanes repeat a path: finite values
+            s, path_data = starts[k % n_starts], data[k // n_starts]
+            R[2 * row_t * LANES + p] = 0.0
+            for i in range(n):
+                lane_set(R, row_x + i, p, s[i])
+            for j in range(data.shape[1]):
+                lane_set(R, row_data + j, p, path_data[j])
+        lane_velocity(R)
+        for p in range(count):
+            w = block + p - first
+            V_ok[w] = R[2 * row_out * LANES + p]
+            for i in range(n):
+                V[w, i] = lane_get(R, row_v + i, p)
+
+
 # the lanes' rare events (a path starts, ends, is refined) are compiled once each, not inlined at
 # every call site: the tracker's compile time
 @numba.njit(
@@ -103,17 +142,34 @@ _ARRAYS = (
         types.int64,
         types.int64,
         types.int64,
-        NEWTON_TYPE,
+        LANE_TYPE,
         *_ARRAYS,
         types.float64[::1],
         _C1,
         types.float64[:, ::1],
-        _C1,
-        _C1,
+        types.float64[::1],
+        *_LANE_BUFFERS[5:],
     ),
     **_hot,
 )
-def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1):
+def _lane_refill(
+    lane,
+    queue,
+    hi,
+    lane_velocity,
+    starts,
+    data,
+    opts,
+    out_x,
+    out_info,
+    B,
+    Y,
+    state,
+    R,
+    V,
+    V_ok,
+    window,
+):
     """Give ``lane`` the next path of the queue [queue, hi) whose start is regular (the others end
     SINGULAR at once, as in ``track_path``); returns the queue's new head."""
     n_starts, n = starts.shape
@@ -121,6 +177,10 @@ def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B
     while queue < hi:
         k = queue
         queue += 1
+        if k >= window[0] + _WINDOW:
+            window[0] = k
+            _first_velocities(lane_velocity, k, hi, starts, data, R, V, V_ok)
+        w = k - window[0]
         x, s, path_data = out_x[k], starts[k % n_starts], data[k // n_starts]
         xnorm = 0.0
         for i in range(n):
@@ -129,13 +189,13 @@ def _lane_refill(lane, queue, hi, newton, starts, data, opts, out_x, out_info, B
         state[_LANE_GROWTH_S, lane], state[_LANE_GROWTH_N, lane] = 1.0, max(1.0, xnorm)
         state[_LANE_GROWTH_RATE, lane], state[_LANE_GROWTH_RUN, lane] = 0.0, 1.0
         state[_LANE_GROWTH_STREAK, lane] = 0.0
-        if newton(x, 0.0, path_data, v1, F1, False) < 0.0:
+        if V_ok[w] < 0.0:
             info = out_info[k]
             info[0], info[1], info[2], info[3], info[4] = _SINGULAR, 0.0, 0.0, np.inf, np.inf
             continue
         for i in range(n):
             Y[(_Y_X * n + i) * LANES + lane] = x[i]
-            Y[(_Y_K1 * n + i) * LANES + lane] = v1[i]
+            Y[(_Y_K1 * n + i) * LANES + lane] = V[w, i]
         for j in range(data.shape[1]):
             lane_set(B, row_data + j, lane, path_data[j])
         state[_LANE_PATH, lane] = k
@@ -411,7 +471,6 @@ def track_lanes(
     lane_newton,
     lane_chord,
     lane_endpoint,
-    newton,
     starts,
     data,
     opts,
@@ -424,8 +483,9 @@ def track_lanes(
     state,
     R,
     pending,
-    v1,
-    F1,
+    V,
+    V_ok,
+    window,
 ):
     """Track paths lo..hi-1 of ``tracker.track_range``'s numbering, LANES at a time (buffers:
     ``_lane_buffers``)."""
@@ -434,9 +494,25 @@ def track_lanes(
     bounds = _step_bounds(opts)
     queue = lo
     count = 0
+    window[0] = lo - _WINDOW  # no first velocities yet
     for lane in range(LANES):
         queue = _lane_refill(
-            lane, queue, hi, newton, starts, data, opts, out_x, out_info, B, Y, state, v1, F1
+            lane,
+            queue,
+            hi,
+            lane_velocity,
+            starts,
+            data,
+            opts,
+            out_x,
+            out_info,
+            B,
+            Y,
+            state,
+            R,
+            V,
+            V_ok,
+            window,
         )
     while True:
         live = False
@@ -471,7 +547,7 @@ def track_lanes(
                     lane,
                     queue,
                     hi,
-                    newton,
+                    lane_velocity,
                     starts,
                     data,
                     opts,
@@ -480,8 +556,10 @@ def track_lanes(
                     B,
                     Y,
                     state,
-                    v1,
-                    F1,
+                    R,
+                    V,
+                    V_ok,
+                    window,
                 )
             active = state[_LANE_PATH, lane] >= 0.0
             state[_LANE_ACTIVE, lane] = 1.0 if active else 0.0
@@ -526,7 +604,7 @@ def track_lanes(
                     lane,
                     queue,
                     hi,
-                    newton,
+                    lane_velocity,
                     starts,
                     data,
                     opts,
@@ -535,15 +613,18 @@ def track_lanes(
                     B,
                     Y,
                     state,
-                    v1,
-                    F1,
+                    R,
+                    V,
+                    V_ok,
+                    window,
                 )
 
 
 @numba.njit(**_inline)
 def _lane_buffers(n, ndata):
     """One worker's lane block B (``lane_layout``), Y (``_Y_X``..), the lane state, the refinement's
-    lane block R and its pending paths, and the scalar scratch of a path's first velocity."""
+    lane block R (also the first velocities') and its pending paths, and the window of first
+    velocities (``_first_velocities``)."""
     c = np.complex128
     block = 2 * lane_layout(n, ndata)[7] * LANES
     return (
@@ -552,8 +633,9 @@ def _lane_buffers(n, ndata):
         np.zeros((_LANE_STATE_ROWS, LANES)),
         _aligned_zeros(block),
         np.zeros(LANES, np.int64),
-        np.empty(n, c),
-        np.empty(factorisation_size(n), c),
+        np.zeros((_WINDOW, n), c),
+        np.zeros(_WINDOW),
+        np.zeros(1, np.int64),
     )
 
 
@@ -579,7 +661,6 @@ def track_lanes_range(
     lane_newton,
     lane_chord,
     lane_endpoint,
-    newton,
     starts,
     data,
     opts,
@@ -591,13 +672,12 @@ def track_lanes_range(
     """``tracker.track_range`` over lanes: the same paths, numbering and results. ``track_lanes``
     comes as a function pointer: called directly, it would be compiled again inside this
     function."""
-    B, Y, state, R, pending, v1, F1 = _lane_buffers(starts.shape[1], data.shape[1])
+    B, Y, state, R, pending, V, V_ok, window = _lane_buffers(starts.shape[1], data.shape[1])
     track_lanes(
         lane_velocity,
         lane_newton,
         lane_chord,
         lane_endpoint,
-        newton,
         starts,
         data,
         opts,
@@ -610,8 +690,9 @@ def track_lanes_range(
         state,
         R,
         pending,
-        v1,
-        F1,
+        V,
+        V_ok,
+        window,
     )
 
 

@@ -37,12 +37,10 @@ class _Address(WrapperAddressProtocol):
 
 @cache
 def _lane_functions(steps: Steps) -> tuple:
-    """track_lanes, the lane steps and the scalar newton (``track_lanes_range``'s functions) by
-    address."""
+    """track_lanes and the lane steps (``track_lanes_range``'s functions) by address."""
     return (
         _Address(track_lanes, _TRACK_LANES_SIG),
         *(_Address(f, LANE_SIG) for f in steps.lanes),
-        _Address(steps.newton, NEWTON_SIG),
     )
 
 
