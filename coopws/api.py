@@ -89,7 +89,8 @@ def pair_collision_free(
     """(N,) True where the pair of robot 1 at q1 (N, n1) and robot 2 (``grasp.robot2``, default
     robot 1's model, at Tx(δ)·Rz(ψ)) at q2 (N, n2), radians, is collision-free: each arm against
     itself, the floor and the obstacles, and the two arms against each other except robot 1's
-    grasped body against robot 2's last body; per pair its first colliding pair of names
+    grasped body against robot 2's holding bodies (its last; a pose arm's last two, the socket);
+    per pair its first colliding pair of names
     (``robot1/<link>``, ``robot2/<link>``, ``floor``, ``obstacle <i>``; README, "Collisions")."""
     robot1 = load_robot(robot1)
     robot2 = grasp.robot2 if grasp.robot2 is not None else robot1
@@ -274,21 +275,36 @@ def _pair_model_first(robot1, robot2, grasp: Grasp, environment: Environment, me
 
 
 def solve_pose_failure(
-    robot1, poses, grasp: Grasp, seed: int = 0, solve_all_real: bool = False
+    robot1,
+    poses,
+    grasp: Grasp,
+    seed: int = 0,
+    solve_all_real: bool = False,
+    collisions: bool = False,
+    floor_z: float | None = None,
+    obstacles=(),
 ) -> PostFailure:
     """m_f and n_pairs of a pose arm at pose rows (T, 7) (``solve_poses``) for ``grasp`` (with its
     socket roll ``roll_deg``; robot 2 a pose arm, default robot 1's model), by decomposition:
     robot 1's pose IK, the socket frame of each of its solutions, robot 2's pose IK at every mated
     socket frame in one batch. The pairs carry their socket frames. ``solve_all_real``: robot 2
-    is solved at every real robot-1 solution, not only the in-limit ones."""
+    is solved at every real robot-1 solution, not only the in-limit ones. ``collisions``,
+    ``floor_z`` and ``obstacles`` as for ``solve_post_failure`` (the grasp contact: the socket,
+    ``pair_collision_free``)."""
     robot1 = pose_arm(robot1)
     robot2 = grasp.robot2 if grasp.robot2 is not None else robot1
     grasp.check(robot1)
+    environment = _environment(collisions, floor_z, obstacles)
+    if environment is not None:
+        _pair_model_first(robot1, robot2, grasp, environment, "decomposed")
     sol1 = solve_poses(robot1, poses, seed=seed)
     mask = sol1.counts.real if solve_all_real else None
     solver2 = solver_for(pose_system(robot2), seed)
     counts = pose_decomposed(robot1, sol1.counts, grasp, solver2, robot2, mask)
-    return PostFailure("decomposed", robot1, robot2, grasp, sol1.counts, counts)
+    result = PostFailure("decomposed", robot1, robot2, grasp, sol1.counts, counts)
+    return _with_free(
+        result, environment, lambda: pair_free_counts(robot1, robot2, grasp, counts, environment)
+    )
 
 
 def measure(

@@ -8,8 +8,8 @@ import numpy as np
 from ..errors import InputError
 from ..model import units
 from ..model.poses import POSE_COLUMNS, poses_from
+from . import records
 from .options import environment_of, failure_case
-from .records import beyond_reach, collision_note, degrees, emit, free_fields, verdict
 
 
 def solve_poses(args, robot, poses: np.ndarray) -> None:
@@ -22,26 +22,21 @@ def solve_poses(args, robot, poses: np.ndarray) -> None:
     grasp = failure_case(args, robot)
     obstacles = environment_of(args).boxes
     if grasp is not None:
-        if args.collisions or args.floor_z is not None or obstacles:
-            flag = "--collisions" if args.collisions else "--floor-z or --obstacle"
-            raise InputError(
-                flag, None, "a pose arm's collision-free counts after a failure: not built yet"
-            )
-        _solve_pose_failure(args, robot, poses, grasp)
+        _solve_pose_failure(args, robot, poses, grasp, obstacles)
         return
     sol = api.solve_poses(robot, poses, None, args.seed, args.collisions, args.floor_z, obstacles)
-    collision_note(sol, "m_free")
+    records.collision_note(sol, "m_free")
     for t, pose in enumerate(poses):
         configs = [
             {
-                "joints_deg": degrees(q),
+                "joints_deg": records.degrees(q),
                 "real": True,
                 "within_limits": inside,
                 "residual": float(sol.result.residual[t, s]),
                 "position_residual_m": float(sol.position_error[t, s]),
                 "orientation_residual_rad": float(sol.orientation_error[t, s]),
                 "max_imag": float(sol.counts.max_imag[t, s]),
-                **verdict(sol, t, s),
+                **records.verdict(sol, t, s),
             }
             for s, q, inside in configurations(sol.counts, t, robot)
         ]
@@ -52,24 +47,28 @@ def solve_poses(args, robot, poses: np.ndarray) -> None:
             "paths": int(sol.counts.q.shape[1]),
             "failed_paths": int(sol.counts.failed[t]),
             "singular_paths": int(sol.counts.singular[t]),
-            "beyond_reach": beyond_reach(robot, pose[:3]),
+            "beyond_reach": records.beyond_reach(robot, pose[:3]),
             "m": int(sol.counts.m[t]),
             "postures": int(sol.counts.postures[t]),
             "n_real": int(sol.counts.n_real[t]),
-            **free_fields(sol, t),
+            **records.free_fields(sol, t),
             "configurations": configs,
         }
-        emit(record, args.json)
+        records.emit(record, args.json)
 
 
-def _solve_pose_failure(args, robot, poses, grasp) -> None:
+def _solve_pose_failure(args, robot, poses, grasp, obstacles) -> None:
     """One post-failure record per pose, from ``api.solve_pose_failure``: the pairs once modulo
-    2π, each with the configurations it stands for, its socket and robot 2's mating residual."""
+    2π, each with the configurations it stands for, its socket, robot 2's mating residual and,
+    with collisions asked for, its verdict."""
     from .. import api
 
     if args.method != "decomposed":
         raise InputError("--method", args.method, "a pose arm's failure is solved by decomposition")
-    res = api.solve_pose_failure(robot, poses, grasp, args.seed, solve_all_real=True)
+    res = api.solve_pose_failure(
+        robot, poses, grasp, args.seed, True, args.collisions, args.floor_z, obstacles
+    )
+    records.collision_note(res, "m_f_free, n_pairs_free")
     for t, pose in enumerate(poses):
         record = {
             "method": res.method,
@@ -84,15 +83,16 @@ def _solve_pose_failure(args, robot, poses, grasp) -> None:
                 "roll_deg": grasp.roll,
                 "yaw2_deg": grasp.yaw2_deg,
             },
-            "beyond_reach": beyond_reach(robot, pose[:3]),
+            "beyond_reach": records.beyond_reach(robot, pose[:3]),
             "m_f": int(res.m_f[t]),
             "n_pairs": int(res.n_pairs[t]),
+            **records.pair_free_fields(res, t),
             "paths": res.paths(t),
             "failed_paths": int(res.failed[t]),
             "singular_paths": int(res.singular[t]),
             "configurations": [_pair_record(res, p) for p in res.posture_pairs(t)],
         }
-        emit(record, args.json)
+        records.emit(record, args.json)
 
 
 def _pair_record(res, pair) -> dict:
@@ -103,8 +103,8 @@ def _pair_record(res, pair) -> dict:
     position, orientation = mating_residual(res.robot2_model, res.grasp, pair.q2, pair.socket)
     socket = poses_from(pair.socket[None, :3, 3], pair.socket[None, :3, :3], "socket")[0]
     return {
-        "joints_deg": degrees(pair.q1),
-        "joints2_deg": degrees(pair.q2),
+        "joints_deg": records.degrees(pair.q1),
+        "joints2_deg": records.degrees(pair.q2),
         "configurations1": pair.w1,
         "configurations2": pair.w2,
         "within_limits": pair.w1 * pair.w2 > 0,
@@ -112,4 +112,5 @@ def _pair_record(res, pair) -> dict:
         "mating_position_residual_m": position,
         "mating_orientation_residual_rad": orientation,
         "max_imag": pair.max_imag,
+        **records.pair_verdict(res, pair),
     }

@@ -62,6 +62,8 @@ class PosturePair(NamedTuple):
     w2: int
     socket: np.ndarray | None  # (4, 4) a pose arm's socket frame in the world
     max_imag: float
+    collision_free: bool | None = None  # None: not checked (not asked, or out of the limits)
+    first_collision: tuple[str, str] | None = None  # the first colliding pair of names
 
 
 @dataclass
@@ -167,6 +169,7 @@ class PostFailure:
                         int(c.ik2.weight[r, s2]),
                         None if c.sockets is None else c.sockets[t, s],
                         float(max(c.ik1.max_imag[t, s], c.ik2.max_imag[r, s2])),
+                        *self._verdict(r, s2),
                     )
                 )
         return out

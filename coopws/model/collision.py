@@ -16,7 +16,7 @@ axis is vertical (it turns on the base at a fixed height); a box counts for ever
 Two arms (``pair_model``): robot 2's Pinocchio tree is attached to robot 1's universe at its base
 pose Tx(δ)·Rz(ψ) (``pin.appendModel``), so one batched C++ call checks both arms' own pairs, the
 environment and every robot 1-robot 2 pair but the grasp contact: the links of robot 1's grasped
-body against those of robot 2's last body (the one carrying its tool point). Chosen over two
+body against those of robot 2's holding bodies (``holding_bodies``). Chosen over two
 models with the cross pairs posed and checked by ``coal.collide`` from Python because it is the
 same code path as one arm and stays in C++: measured on two UR5s with a floor and a box
 (BENCHMARKS.md, "Collisions"), about 107 µs per pair for all 87 pairs batched, against about
@@ -244,7 +244,7 @@ def pair_model(
 ) -> CollisionModel:
     """Robot 1 and robot 2 (its base at Tx(δ)·Rz(ψ), δ metres, ψ degrees) in one model, with each
     arm's own pairs, each arm against ``environment`` and every robot 1-robot 2 pair except robot
-    1's ``grasped_body`` against robot 2's last body (the grasp contact)."""
+    1's ``grasped_body`` against robot 2's ``holding_bodies`` (the grasp contact)."""
     import pinocchio as pin
 
     environment = environment or Environment()
@@ -265,19 +265,27 @@ def pair_model(
         ARM_PREFIXES[1] + n for n in arm2.names
     )
     names += _add_environment(geometry, environment, np.linalg.inv(arm1.root))
-    last2 = robot2.n
+    holding = holding_bodies(robot2)
     pairs = arm1.self_pairs() + [(n1 + i, n1 + j) for i, j in arm2.self_pairs()]
     pairs += [
         (i, n1 + j)
         for i in range(n1)
         for j in range(n2)
-        if not (arm1.bodies[i] == grasped_body and arm2.bodies[j] == last2)
+        if not (arm1.bodies[i] == grasped_body and arm2.bodies[j] in holding)
     ]
     for e in range(n1 + n2, len(names)):
         pairs += [(i, e) for i in range(n1) if arm1.meets(i, names[e])]
         pairs += [(n1 + j, e) for j in range(n2) if arm2.meets(j, names[e])]
     kind = f"robot 1: {arm1.kind}; robot 2: {arm2.kind}"
     return CollisionModel(model, _with_pairs(geometry, pairs), names, kind, (arm1, arm2))
+
+
+def holding_bodies(robot2: Robot) -> frozenset[int]:
+    """Robot 2's bodies in the grasp contact: a position arm's last body n (its tool point holds
+    P(a)); a pose arm's socket, bodies n - 1 and n: its flange sits at P(a) on the segment, inside
+    robot 1's link, and the housing of joint n (body n - 1: a UR's wrist_2_link) reaches the
+    flange, so both always touch the grasped link (README, "Collisions")."""
+    return frozenset((robot2.n - 1, robot2.n) if robot2.task == "pose" else (robot2.n,))
 
 
 def _prefixed(model, prefix: str):
