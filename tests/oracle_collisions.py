@@ -4,7 +4,9 @@ forward kinematics, a helper UR5 at Tx(δ)·Rz(ψ), a floor and boxes, and the p
 written out by hand from the README's rules ("Collisions")."""
 
 import math
+import xml.etree.ElementTree as ET
 from functools import cache, partial
+from itertools import combinations
 
 import numpy as np
 
@@ -29,13 +31,14 @@ def tx_rz(x: float, yaw_deg: float) -> np.ndarray:
 
 
 @cache
-def _ur5_hulls():
-    """yourdfpy's UR5 with its collision scene, and per link (scene node, fcl convex hull)."""
+def _hulls(robot: str):
+    """yourdfpy's URDF of ``robot`` (a built-in name) with its collision scene, and per link
+    (scene node, fcl convex hull, the hull's vertices as homogeneous rows)."""
     import fcl
     import trimesh
     import yourdfpy
 
-    path = urdf_file(api.load_robot("ur5").visual, "ur5")
+    path = urdf_file(api.load_robot(robot).visual, robot)
     urdf = yourdfpy.URDF.load(
         str(path),
         filename_handler=partial(yourdfpy.filename_handler_magic, dir=path.parent),
@@ -60,10 +63,15 @@ def _ur5_hulls():
 def ur5_objects(q, root: np.ndarray) -> dict:
     """Every UR5 link's fcl object and the height of its hull's lowest vertex (metres) at study
     angles q (radians), the arm's root frame at ``root`` (4x4) in the world."""
+    return arm_objects("ur5", STUDY_JOINTS, q, root)
+
+
+def arm_objects(robot: str, joints, q, root: np.ndarray) -> dict:
+    """``ur5_objects`` of the URDF of ``robot`` with ``joints`` at q (radians)."""
     import fcl
 
-    urdf, shapes = _ur5_hulls()
-    urdf.update_cfg(dict(zip(STUDY_JOINTS, q)))
+    urdf, shapes = _hulls(robot)
+    urdf.update_cfg(dict(zip(joints, q)))
     out = {}
     for link, (node, shape, vertices) in shapes.items():
         pose = root @ URDF_ROOT @ urdf.collision_scene.graph.get(node)[0]
@@ -72,13 +80,12 @@ def ur5_objects(q, root: np.ndarray) -> dict:
     return out
 
 
-class Scene:
-    """The UR5 as robot 1 in the world; optionally a floor at z = ``floor_z``, boxes (centre,
-    size, yaw_deg) and a helper UR5 at Tx(δ)·Rz(ψ) (``helper`` = (δ, ψ degrees)) grasping robot
-    1's body 3 (the forearm: segment 3), so robot 1's body 3 and the helper's body 3 (its last)
-    are not checked against each other."""
+class _Contacts:
+    """The floor (z <= ``floor_z``; None: none) and boxes (centre, size, yaw_deg) of a scene, and
+    its verdicts from ``pairs(q1, q2)``: every counted pair of fcl objects, each with its height
+    above the floor for a floor pair (else None: python-fcl's distance to a half-space crashes)."""
 
-    def __init__(self, floor_z=None, boxes=(), helper=None):
+    def __init__(self, floor_z=None, boxes=()):
         import fcl
 
         self.environment, self.floor_z = [], floor_z
@@ -90,30 +97,15 @@ class Scene:
             shape = fcl.Box(*size)
             obj = fcl.CollisionObject(shape, fcl.Transform(pose[:3, :3], np.asarray(centre)))
             self.environment.append(("box", obj))
-        self.helper_root = None if helper is None else tx_rz(*helper)
 
-    def pairs(self, q1, q2=None):
-        """Every counted pair of fcl objects at robot 1's q1 and the helper's q2 (radians), each
-        with its height above the floor for a floor pair (else None: python-fcl's distance to a
-        half-space crashes)."""
-        arms = [ur5_objects(q1, np.eye(4))]
-        if self.helper_root is not None:
-            arms.append(ur5_objects(q2, self.helper_root))
-        for links in arms:
-            for a, b in OWN_PAIRS:
-                if a in links and b in links:
-                    yield links[a][0], links[b][0], None
-            for name, obj in self.environment:
-                for link, (posed, lowest) in links.items():
-                    if name == "box":
-                        yield posed, obj, None
-                    elif link in FLOORED:
-                        yield posed, obj, lowest - self.floor_z
-        if len(arms) == 2:
-            for a, (obj1, _) in arms[0].items():
-                for b, (obj2, _) in arms[1].items():
-                    if not (BODY[a] == 3 and BODY[b] == 3):
-                        yield obj1, obj2, None
+    def against_environment(self, links: dict, floored):
+        """The pairs of an arm's ``links`` with the boxes (all) and the floor (``floored``)."""
+        for name, obj in self.environment:
+            for link, (posed, lowest) in links.items():
+                if name == "box":
+                    yield posed, obj, None
+                elif link in floored:
+                    yield posed, obj, lowest - self.floor_z
 
     def free(self, q1, q2=None) -> bool:
         """No counted pair in contact."""
@@ -140,6 +132,86 @@ class Scene:
             else:
                 distances.append(fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult()))
         return max(depths) if depths else min(distances)
+
+
+class Scene(_Contacts):
+    """The UR5 as robot 1 in the world; optionally a floor at z = ``floor_z``, boxes (centre,
+    size, yaw_deg) and a helper UR5 at Tx(δ)·Rz(ψ) (``helper`` = (δ, ψ degrees)) grasping robot
+    1's body 3 (the forearm: segment 3), so robot 1's body 3 and the helper's body 3 (its last)
+    are not checked against each other."""
+
+    def __init__(self, floor_z=None, boxes=(), helper=None):
+        super().__init__(floor_z, boxes)
+        self.helper_root = None if helper is None else tx_rz(*helper)
+
+    def pairs(self, q1, q2=None):
+        """Every counted pair at robot 1's q1 and the helper's q2 (radians)."""
+        arms = [ur5_objects(q1, np.eye(4))]
+        if self.helper_root is not None:
+            arms.append(ur5_objects(q2, self.helper_root))
+        for links in arms:
+            for a, b in OWN_PAIRS:
+                if a in links and b in links:
+                    yield links[a][0], links[b][0], None
+            yield from self.against_environment(links, FLOORED)
+        if len(arms) == 2:
+            for a, (obj1, _) in arms[0].items():
+                for b, (obj2, _) in arms[1].items():
+                    if not (BODY[a] == 3 and BODY[b] == 3):
+                        yield obj1, obj2, None
+
+
+# A 6-axis UR's bodies (every joint a study joint): link k moves with joint k, ee_link with the
+# flange (tool0 carries no geometry). Its own pairs: bodies two or more apart, less the SRDF's
+# disabled pairs (the UR5's ur5.srdf; the UR10 ships none); the floor: bodies 2 to 6.
+POSE_JOINTS = STUDY_JOINTS + ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+POSE_LINKS = ("base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link")
+POSE_BODY = {**{link: k for k, link in enumerate(POSE_LINKS)}, "wrist_2_link": 5}
+POSE_BODY |= {"wrist_3_link": 6, "ee_link": 6}
+SRDF = {"ur5-pose": "ur5.srdf", "ur10-pose": None}
+SOCKET = (5, 6)  # the helper's wrist 2 (joint 6's housing) and flange: the socket's contact
+
+
+@cache
+def srdf_disabled(robot: str) -> frozenset:
+    """The link pairs the arm's SRDF (beside its URDF's folder, in ../srdf/) disables."""
+    if SRDF[robot] is None:
+        return frozenset()
+    path = urdf_file(api.load_robot(robot).visual, robot).parent.parent / "srdf" / SRDF[robot]
+    return frozenset(
+        frozenset((e.get("link1"), e.get("link2")))
+        for e in ET.parse(path).getroot().iter("disable_collisions")
+    )
+
+
+class PoseScene(_Contacts):
+    """Robot 1, a 6-axis UR (``robot1``, e.g. "ur5-pose"), and a 6-axis UR helper ``robot2`` at
+    Tx(δ)·Rz(ψ) (``helper`` = (δ, ψ degrees)) clamping the socket on robot 1's body ``grasped``,
+    so that body and the helper's SOCKET bodies are not checked against each other; a floor and
+    boxes as for Scene."""
+
+    def __init__(self, robot1, robot2, helper, grasped: int, floor_z=None, boxes=()):
+        super().__init__(floor_z, boxes)
+        self.robots, self.grasped = (robot1, robot2), grasped
+        self.helper_root = tx_rz(*helper)
+
+    def pairs(self, q1, q2=None):
+        """Every counted pair at robot 1's q1 and the helper's q2 (radians, six each)."""
+        roots = (np.eye(4), self.helper_root)
+        arms = [
+            arm_objects(robot, POSE_JOINTS, q, root)
+            for robot, q, root in zip(self.robots, (q1, q2), roots)
+        ]
+        for robot, links in zip(self.robots, arms):
+            off = srdf_disabled(robot)
+            for a, b in combinations(links, 2):
+                if abs(POSE_BODY[a] - POSE_BODY[b]) >= 2 and frozenset((a, b)) not in off:
+                    yield links[a][0], links[b][0], None
+            yield from self.against_environment(links, [k for k in links if POSE_BODY[k] >= 2])
+        for a, (obj1, _) in arms[0].items():
+            for b, (obj2, _) in arms[1].items():
+                if not (POSE_BODY[a] == self.grasped and POSE_BODY[b] in SOCKET):
+                    yield obj1, obj2, None
 
 
 def pair_agreement(n: int, seed: int = 5) -> dict:
@@ -176,4 +248,49 @@ def pair_agreement(n: int, seed: int = 5) -> dict:
         "free": float(ours.mean()),
         "between": float(np.mean(between)),
         "held": float(held.mean()),
+    }
+
+
+POSE_BOX = api.Box((0.3, -0.3, 0.3), (0.15, 0.3, 0.3), 20.0)  # beside robot 1, in the helper's way
+
+
+def pose_pair_agreement(poses: int, seed: int = 7, floor_z: float = -0.1) -> dict:
+    """coopws's socket-pair verdicts (``api.solve_pose_failure`` with collisions) against the
+    PoseScene's at every in-limit posture pair of ``poses`` random reachable poses of ur5-pose
+    (the tool frames of uniform joint angles), held on segment 3 at a = 0.5 by a ur10-pose at
+    δ = 0.8 m, ψ = 180°, and on segment 2 at a = 0.7 by a ur5-pose (half the poses each), both
+    rolled by φ = 0°, a floor at ``floor_z`` and POSE_BOX. Returns the pairs checked, the share
+    agreeing, the contact gaps (metres) of the disagreements, the share free and the share whose
+    first colliding pair is a robot 1-robot 2 one."""
+    from coopws.model.poses import poses_from
+
+    ur5 = api.load_robot("ur5-pose")
+    q = np.random.default_rng(seed).uniform(-math.pi, math.pi, (poses, 6))
+    frames = ur5.fk_pose(q)
+    rows = poses_from(frames[:, :3, 3], frames[:, :3, :3])
+    half = poses // 2
+    cases = [("ur10-pose", "3", 0.5, rows[:half]), ("ur5-pose", "2", 0.7, rows[half:])]
+    ours, theirs, gaps, between = [], [], [], []
+    for helper, segment, a, part in cases:
+        grasp = api.Grasp(0.8, a, segment, robot2=api.load_robot(helper), roll_deg=0.0)
+        res = api.solve_pose_failure(ur5, part, grasp, floor_z=floor_z, obstacles=[POSE_BOX])
+        box = (POSE_BOX.centre, POSE_BOX.size, POSE_BOX.yaw_deg)
+        scene = PoseScene("ur5-pose", helper, (0.8, 180.0), int(segment), floor_z, [box])
+        for t in range(part.shape[0]):
+            for p in res.posture_pairs(t):
+                if p.w1 * p.w2 == 0:
+                    continue
+                ours.append(p.collision_free)
+                theirs.append(scene.free(p.q1, p.q2))
+                first = p.first_collision
+                between.append(first is not None and first[1].startswith("robot2/"))
+                between[-1] &= first is not None and first[0].startswith("robot1/")
+                if ours[-1] != theirs[-1]:
+                    gaps.append(scene.contact_gap(p.q1, p.q2))
+    return {
+        "pairs": len(ours),
+        "share": 1.0 - len(gaps) / max(len(ours), 1),
+        "gaps": gaps,
+        "free": float(np.mean(ours)),
+        "between": float(np.mean(between)),
     }
