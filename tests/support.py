@@ -253,6 +253,23 @@ SMALL = {
     "maps": {"resolution": 11, "cells": [{"delta": 1.87, "a": 1.0, "segment": "1"}]},
 }
 
+# the tiny pose fault-tolerance study (tests/test_pose_study.py, and with [collisions]
+# tests/test_pose_study_collisions.py)
+TINY_POSE_STUDY = {
+    "kind": "pose-failure",
+    "name": "tiny-pose",
+    "robot1": "ur5-pose",
+    "robot2": ["ur5-pose", "ur10-pose"],
+    "samples": 40,
+    "seed": 3,
+    "chunk_size": 10,
+    "delta": [0.5, 1.0],
+    "a": [0.5],
+    "segments": ["1", "3"],  # segment 1 runs along joint 1's axis: it holds nothing
+    "roll_deg": [0.0, 90.0],
+    "lam": [0.0, "1/3", 1.0],
+}
+
 
 def study_toml(config: dict) -> str:
     def value(v):

@@ -21,22 +21,9 @@ from coopws.report.site import build_site
 from coopws.study.pose_config import parse_pose_study
 from coopws.study.pose_study import pose_study
 
-from .support import KILL_BEFORE_RENAME, study_toml
+from .support import KILL_BEFORE_RENAME, TINY_POSE_STUDY, study_toml
 
-TINY = {
-    "kind": "pose-failure",
-    "name": "tiny-pose",
-    "robot1": "ur5-pose",
-    "robot2": ["ur5-pose", "ur10-pose"],
-    "samples": 40,
-    "seed": 3,
-    "chunk_size": 10,
-    "delta": [0.5, 1.0],
-    "a": [0.5],
-    "segments": ["1", "3"],  # segment 1 runs along joint 1's axis: it holds nothing
-    "roll_deg": [0.0, 90.0],
-    "lam": [0.0, "1/3", 1.0],
-}
+TINY = TINY_POSE_STUDY
 LAMS = (0.0, 1.0 / 3.0, 1.0)
 
 

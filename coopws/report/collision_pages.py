@@ -23,7 +23,8 @@ def collisions_page(b, s: Dataset) -> Page:
     """The collision verdicts' assumptions, then both counts side by side."""
     page = Page(f"{s.name}-collisions.html", f"{s.name}: with and without collisions")
     c = s.meta["collisions"]
-    page.sections.append(Section(None, [Prose("collisions_intro.html", {**c, "robot1": s.robot1})]))
+    context = {**c, "robot1": s.robot1, "kind": s.meta.get("kind")}  # a pose study: the socket
+    page.sections.append(Section(None, [Prose("collisions_intro.html", context)]))
     if not c["checked"]:
         return page
     page.sections.append(Section("Robot 1's workspace", [_workspace_table(b, s)]))

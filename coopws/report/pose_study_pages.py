@@ -20,6 +20,7 @@ from ..model.robots import robot_from_dict
 from ..study.dataset import Dataset
 from ..study.pose_config import KIND
 from . import figures as F
+from .collision_pages import collisions_page, has_collisions
 from .omega_pages import default_lam, fmt, helpers_page, lam_label, omega_page
 from .records import Link, Page, Prose, Section, slug
 
@@ -90,13 +91,16 @@ def load_pose_study(path: Path) -> PoseStudy:
 
 
 def pose_pages(b, ps: PoseStudy) -> list[Page]:
-    """The measures page, then per roll the Ω page and (helpers compared) the helpers page."""
+    """The measures page, then per roll the Ω page, (helpers compared) the helpers page and (with
+    [collisions]) the page with and without collisions."""
     pages = [measures_page(b, ps)]
     for roll in ps.rolls:
         view = ps.at_roll(roll)
         if view.compares_helpers:
             pages.append(helpers_page(b, view))
         pages.append(omega_page(b, view))
+        if has_collisions(view):
+            pages.append(collisions_page(b, view))
     return pages
 
 
@@ -108,6 +112,8 @@ def nav_links(ps: PoseStudy) -> list[Link]:
         if len(ps.meta["config"]["robot2"]) > 1:
             links.append(Link(f"{name}-helpers.html", f"{ps.name}: helpers, φ = {roll:g}°"))
         links.append(Link(f"{name}-omega.html", f"{ps.name}: Ω_λ, φ = {roll:g}°"))
+        if "collisions" in ps.meta:
+            links.append(Link(f"{name}-collisions.html", f"{ps.name}: collisions, φ = {roll:g}°"))
     return links
 
 
@@ -118,7 +124,10 @@ def w1_rows(ps: PoseStudy) -> tuple[list, pd.DataFrame]:
     for column, what in (
         ("m1", "m: every in-limit joint-angle representative"),
         ("postures1", "postures: one per configuration modulo 2π"),
+        ("m1_free", "m_free: the collision-free ones of m"),
     ):
+        if column not in samples:  # a study without [collisions]
+            continue
         value, se = estimate(samples[column].to_numpy(np.int64), volume)
         rows.append([what, fmt(float(value), float(se))])
         data.append({"count": column, "W1_m3": float(value), "W1_se_m3": float(se)})

@@ -128,7 +128,7 @@ def stack(kind: str, stored: list) -> dict[str, np.ndarray]:
     return out
 
 
-class _Checks:
+class Checks:
     """The collision checks of one chunk in the study's environment: the time they take and how
     many configurations (and pairs) they check."""
 
@@ -195,7 +195,7 @@ def compute_samples(study: StudyConfig, points: np.ndarray) -> SamplesChunk:
         np.zeros((H, Y, D, A, G), dtype=np.int64),
         np.zeros((H, Y, D, A, G), dtype=np.int64),
     )
-    checks = _Checks(study) if study.checked_environment() is not None else None
+    checks = Checks(study) if study.checked_environment() is not None else None
     if checks is not None:
         m1_free, free1 = checks.robot_alone(r1, c1)
         m2_free, m_f_free, n_pairs_free = np.zeros_like(m2), np.zeros_like(m_f), np.zeros_like(m_f)
@@ -283,7 +283,7 @@ def compute_maps(study: StudyConfig, points: np.ndarray) -> MapsChunk:
         np.zeros_like(m_f),
         np.zeros_like(m_f),
     )
-    checks = _Checks(study) if study.checked_environment() is not None else None
+    checks = Checks(study) if study.checked_environment() is not None else None
     if checks is not None:
         m1_free, free1 = checks.robot_alone(r1, c1)
         m_f_free, n_pairs_free = np.zeros_like(m_f), np.zeros_like(m_f)

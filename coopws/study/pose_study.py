@@ -40,18 +40,26 @@ from ..model.reach_bound import unreachable_poses
 from ..model.robots import robot_to_dict
 from ..numerics.solve import solver_for
 from ..numerics.systems import pose_system
-from .metadata import _failure_cases, _version
+from .chunks import Checks
+from .metadata import _collisions, _failure_cases, _version
 from .pose_config import KIND, PoseStudyConfig
 from .resumable import load_units, run_units
-from .tables import omega_tables, wcap_table, wf_table
+from .tables import free_integrands, omega_tables, wcap_table, wf_table
 
 ASSUMPTIONS = (
     "poses uniform in robot 1's box × SO(3) (orientations by the Haar probability measure, so the "
     "measures are in m³); W∩: robot 2 reaches the same tool frame; Wf: robot 2's tool frame mates "
     "the socket (socket · Rx(180°)) on the failed joint's segment at P(a), rolled by φ about it; "
-    "robot 2's base at Tx(δ)·Rz(ψ); m counts every in-limit joint-angle representative; joint "
-    "limits only (no collisions)"
+    "robot 2's base at Tx(δ)·Rz(ψ); m counts every in-limit joint-angle representative; "
 )
+# the assumptions' end: without [collisions] (or unchecked), and with them checked
+LIMITS = {
+    False: "joint limits only (no collisions)",
+    True: "joint limits, and the *_free counts collision-free: each arm against itself, the "
+    "floor and boxes, the arms against each other except robot 1's grasped body against robot "
+    "2's last two bodies (the socket)",
+}
+FREE = ("m1_free", "m2_free", "m_f_free", "n_pairs_free")  # the per-sample free counts
 
 
 def sample_poses(config: PoseStudyConfig) -> tuple[np.ndarray, np.ndarray | None]:
@@ -86,7 +94,8 @@ def _frames(rows: np.ndarray) -> np.ndarray:
 def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.ndarray]:
     """One chunk of T sample poses: per sample m1, postures1, failed1; m2 (T, H, Y, D); m_f and
     n_pairs (T, H, Y, D, A, G, P); robot 2's failed paths per cell (1, H, Y, D[, A, G, P]), paths
-    and seconds (1,) (every array concatenates along axis 0 over chunks)."""
+    and seconds (1,) (every array concatenates along axis 0 over chunks); with [collisions] the
+    free counts of ``FREE`` beside them and the checks' ``checked`` and ``check_seconds`` (1,)."""
     began = time.perf_counter()
     r1 = config.r1
     # poses proven beyond reach (``model.reach_bound``) have m = 0 without a path
@@ -102,6 +111,10 @@ def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.nda
     failed2 = np.zeros((1, H, Y, D), dtype=np.int64)
     failed_f = np.zeros((1, H, Y, D, A * G * P), dtype=np.int64)
     paths = res1.paths
+    checks = Checks(config) if config.checked_environment() is not None else None
+    if checks is not None:
+        m1_free, free1 = checks.robot_alone(r1, c1)
+        m2_free, m_f_free, n_pairs_free = np.zeros_like(m2), np.zeros_like(m_f), np.zeros_like(m_f)
     inside = c1.m > 0  # W∩ ⊂ W1, and Wf needs an in-limit robot-1 configuration
     frames = _frames(rows[inside])
     for h, r2 in enumerate(config.r2):
@@ -114,6 +127,9 @@ def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.nda
                 res2 = solver2.solve(targets)
                 c2, _ = pose_counts(res2, r2, targets)
                 m2[np.flatnonzero(inside)[near], h, y, d] = c2.m
+                if checks is not None:
+                    alone = checks.robot_alone(r2, c2, delta, yaw)[0]
+                    m2_free[np.flatnonzero(inside)[near], h, y, d] = alone
                 failed2[0, h, y, d] = c2.failed.sum()
                 paths += res2.paths
                 for c, grasp in enumerate(config.grasps(h, yaw, delta)):
@@ -122,7 +138,19 @@ def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.nda
                     # the decomposition counts robot 1's paths too: keep robot 2's here
                     failed_f[0, h, y, d, c] = (pf.failed - c1.failed).sum()
                     paths += pf.paths - c1.weight.size
+                    if checks is not None:
+                        held, pairs = checks.pairs(r1, r2, [grasp], c1, free1, pf)
+                        m_f_free[:, h, y, d, c], n_pairs_free[:, h, y, d, c] = held[0], pairs[0]
     shape = (H, Y, D, A, G, P)
+    free = {}
+    if checks is not None:
+        free = checks.fields(
+            m1_free=m1_free,
+            m2_free=m2_free,
+            m_f_free=m_f_free.reshape((T, *shape)),
+            n_pairs_free=n_pairs_free.reshape((T, *shape)),
+        )
+        free = {k: np.atleast_1d(v) for k, v in free.items()}
     return {
         "m1": c1.m.astype(np.int32),
         "postures1": c1.postures.astype(np.int32),
@@ -134,6 +162,7 @@ def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.nda
         "failed_f": failed_f.reshape((1, *shape)),
         "paths": np.array([paths]),
         "seconds": np.array([time.perf_counter() - began]),
+        **free,
     }
 
 
@@ -195,17 +224,20 @@ def pose_tables(
     rows, rep = samples
     m1 = data["m1"].astype(np.int64)
     cap = wcap_values(m1, data["m2"].astype(np.int64))
+    free, gap_free = free_integrands(data)
     samples = pd.DataFrame(rows, columns=list(POSE_COLUMNS))
-    for key in ("m1", "postures1", "failed1"):
-        samples[key] = data[key]
+    for key in ("m1", "postures1", "failed1", "m1_free"):
+        if key in data:
+            samples[key] = data[key]
     if rep is not None:
         samples["replicate"] = rep
-    tables = {"samples": samples, "wcap": wcap_table(config, m1, cap, rep)}
+    tables = {"samples": samples, "wcap": wcap_table(config, m1, cap, rep, free)}
     blocks = {"wf": [], "omega": [], "optimum": []}
     for p, roll in enumerate(config.roll_deg):
-        at = {key: data[key][..., p] for key in ("m_f", "n_pairs", "failed_f")}
+        keys = ("m_f", "n_pairs", "failed_f", "m_f_free", "n_pairs_free")
+        at = {key: data[key][..., p] for key in keys if key in data}
         at["singular_f"] = np.zeros_like(at["failed_f"])  # pose counts keep no singular tally
-        omega, optimum = omega_tables(config, at, m1, cap["wcap"], rep)
+        omega, optimum = omega_tables(config, at, m1, cap["wcap"], rep, gap_free)
         for name, frame in (("wf", wf_table(config, at, rep)), ("omega", omega)):
             blocks[name].append(frame.assign(roll=roll))
         blocks["optimum"].append(optimum.assign(roll=roll))
@@ -234,6 +266,7 @@ def write_pose_dataset(
                 **{k: data[k] for k in ("m1", "postures1", "m2")},
                 m_f=data["m_f"],
                 n_pairs=data["n_pairs"],
+                **{k: data[k] for k in FREE if k in data},
             )
 
     atomic_write(directory / "counts.npz", write_counts)
@@ -265,12 +298,14 @@ def write_pose_dataset(
             "robot2_wcap": int(data["failed2"].sum()),
             "robot2_wf": int(data["failed_f"].sum()),
         },
-        "assumptions": ASSUMPTIONS,
+        "assumptions": ASSUMPTIONS + LIMITS[config.checked_environment() is not None],
         "versions": {pkg: _version(pkg) for pkg in ("coopws", "numpy", "numba", "scipy")},
         "timings": {"wall_seconds": seconds, "chunk_seconds": float(data["seconds"].sum())},
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "run": {"chunks": int(data["seconds"].size), "chunks_reused": reused},
     }
+    if config.collisions is not None:
+        meta["collisions"] = _collisions(config, data, {})
     atomic_write(
         directory / "metadata.json", lambda tmp: tmp.write_text(json.dumps(meta, indent=1))
     )

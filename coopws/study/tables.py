@@ -34,11 +34,7 @@ def study_tables(
         samples["m1_free"] = data["m1_free"]
     samples["robot2"] = ""  # robot 1 alone
     cap = wcap_values(m1, data["m2"].astype(np.int64))  # (N, H, Y, D)
-    free = gap_free = None
-    if "m1_free" in data:  # the same integrands on the collision-free counts
-        m1_free = data["m1_free"].astype(np.int64)
-        free = (m1_free, wcap_values(m1_free, data["m2_free"].astype(np.int64))["wcap"])
-        gap_free = m1_free.reshape(-1, 1, 1, 1) - free[1]
+    free, gap_free = free_integrands(data)
     ns, conv, conv_se = convergence(m1, study.volume, rep)
     omega, optimum = omega_tables(study, data, m1, cap["wcap"], rep, gap_free)
     tables = {
@@ -51,6 +47,17 @@ def study_tables(
         "convergence": pd.DataFrame({"n": ns, "W1": conv, "W1_se": conv_se, "robot2": ""}),
     }
     return {name: conform(name, frame) for name, frame in tables.items()}
+
+
+def free_integrands(data: dict[str, np.ndarray]) -> tuple:
+    """((m1_free (N,), its |W∩| integrand (N, H, Y, D)), m1_free outside W∩_free (N, H, Y, D)):
+    the integrands of the collision-free counts for ``wcap_table`` and ``omega_tables``; (None,
+    None) in a study without them."""
+    if "m1_free" not in data:
+        return None, None
+    m1_free = data["m1_free"].astype(np.int64)
+    wcap_free = wcap_values(m1_free, data["m2_free"].astype(np.int64))["wcap"]
+    return (m1_free, wcap_free), m1_free.reshape(-1, 1, 1, 1) - wcap_free
 
 
 def _rows(study: StudyConfig, *axes: str):
