@@ -274,6 +274,16 @@ def write_pose_dataset(
         atomic_write(
             directory / f"{name}.parquet", lambda tmp, f=frame: f.to_parquet(tmp, index=False)
         )
+    meta = pose_metadata(config, rows, data, seconds, reused)
+    atomic_write(
+        directory / "metadata.json", lambda tmp: tmp.write_text(json.dumps(meta, indent=1))
+    )
+
+
+def pose_metadata(
+    config: PoseStudyConfig, rows: np.ndarray, data: dict, seconds: float, reused: int
+) -> dict:
+    """The contents of ``metadata.json``."""
     meta = {
         "kind": KIND,
         "study": config.name,
@@ -306,6 +316,4 @@ def write_pose_dataset(
     }
     if config.collisions is not None:
         meta["collisions"] = _collisions(config, data, {})
-    atomic_write(
-        directory / "metadata.json", lambda tmp: tmp.write_text(json.dumps(meta, indent=1))
-    )
+    return meta
