@@ -17,7 +17,13 @@ from ..errors import InputError, RunFault
 from ..model import units
 from ..model.poses import POSE_COLUMNS, check_poses, quaternion_from_rpy
 from . import robots_verb
-from .options import add_min_lever, environment_of, failure_case, warn_short_lever
+from .options import (
+    add_min_lever,
+    checked_environment,
+    environment_of,
+    failure_case,
+    warn_short_lever,
+)
 from .points import read_points
 from .records import (
     beyond_reach,
@@ -112,27 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument(
         "--seed", type=_seed, default=0, help="seed of the random start parameters p*"
     )
-    solve.add_argument(
-        "--collisions",
-        action="store_true",
-        help="check every in-limit configuration against the arm itself: m_free, and per "
+    _add_collision_args(
+        solve,
+        "check every in-limit configuration against the arm itself: m_free, and per "
         "configuration collision_free and first_collision; after a failure each (robot 1, robot 2) "
         "pair, both arms and each other less the grasp contact: m_f_free and n_pairs_free",
-    )
-    solve.add_argument(
-        "--floor-z",
-        type=_float("--floor-z"),
-        metavar="Z",
-        help="a floor at height Z metres in the arm's base frame (implies --collisions)",
-    )
-    solve.add_argument(
-        "--obstacle",
-        nargs=7,
-        type=float,  # finite and positive where it matters: checked by the Environment
-        action="append",
-        metavar=("CX", "CY", "CZ", "SX", "SY", "SZ", "YAW"),
-        help="a box obstacle: centre and size in metres, yaw in degrees about z, in robot 1's "
-        "base frame; repeatable (implies --collisions)",
     )
     solve.add_argument("--json", action="store_true", help="print one JSON object per point")
     from .study_verbs import add_study_verbs
@@ -151,6 +141,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_orientation_args(view)
     _add_failure_args(view)
     _add_roll_arg(view)
+    _add_collision_args(
+        view,
+        "check every in-limit configuration (pair) as `solve --collisions` does: the colliding "
+        "ones drawn purple, their first colliding pair's links red",
+    )
     view.add_argument(
         "--study",
         type=Path,
@@ -239,6 +234,26 @@ def target_rows(args, robot):
         )
     quat = args.quat if args.quat is not None else quaternion_from_rpy(*args.rpy).tolist()
     return check_poses([list(args.coords) + list(quat)], "--quat" if args.quat else "--rpy")
+
+
+def _add_collision_args(p, what: str):
+    """--collisions (its help ``what``), --floor-z and --obstacle."""
+    p.add_argument("--collisions", action="store_true", help=what)
+    p.add_argument(
+        "--floor-z",
+        type=_float("--floor-z"),
+        metavar="Z",
+        help="a floor at height Z metres in the arm's base frame (implies --collisions)",
+    )
+    p.add_argument(
+        "--obstacle",
+        nargs=7,
+        type=float,  # finite and positive where it matters: checked by the Environment
+        action="append",
+        metavar=("CX", "CY", "CZ", "SX", "SY", "SZ", "YAW"),
+        help="a box obstacle: centre and size in metres, yaw in degrees about z, in robot 1's "
+        "base frame; repeatable (implies --collisions)",
+    )
 
 
 def _add_roll_arg(p):
@@ -405,16 +420,18 @@ def cmd_view(args) -> None:
     robot = api.load_robot(args.robot)
     target = target_rows(args, robot)[0]
     grasp = failure_case(args, robot)
+    environment = checked_environment(args)
     # robot 2 as the grasp resolved it; before a failure the GUI may pick one later
     robot2 = grasp.robot2 if grasp is not None else args.robot2
+    at = (robot, target, grasp, robot2, args.yaw2)
     if robot.task == "pose":
         from ..viewer.pose import PoseViewerApp
 
         if args.study is not None:
             raise InputError("--study", str(args.study), "studies are of position arms")
-        app = PoseViewerApp(robot, target, grasp, robot2, args.yaw2, port=args.port)
+        app = PoseViewerApp(*at, port=args.port, environment=environment)
     else:
-        app = ViewerApp(robot, target, grasp, robot2, args.yaw2, args.study, args.port)
+        app = ViewerApp(*at, args.study, args.port, environment=environment)
     _stop_on_signals()
     # a Ctrl-C right after the address is printed, before serve_forever's own handler, stops cleanly
     try:

@@ -87,3 +87,11 @@ def environment_of(args):
         "--floor-z",
         "--obstacle",
     )
+
+
+def checked_environment(args):
+    """The Environment of --floor-z and --obstacle when --collisions, a floor or a box asks for the
+    checks; None when nothing does."""
+    environment = environment_of(args)
+    asked = getattr(args, "collisions", False) or environment.floor_z is not None
+    return environment if asked or environment.boxes else None

@@ -25,11 +25,9 @@ from .scene import (
     ALL_SAMPLES,
     BASE_RGB,
     BOX_RGB,
-    IN_LIMITS,
     M_PALETTE,
     M_PALETTE_NAMES,
     NO_SEGMENT,
-    OUTSIDE,
     P_RGB,
     Q_RGB,
     base_pose,
@@ -93,12 +91,14 @@ class ViewerApp:
         host: str = HOST,
         seed: int = 0,
         box=None,
+        environment=None,
     ):
         # everything is checked and solved once before the port is taken: bad input never serves
         self.robot1 = load_robot(robot1)
         self.robot2 = load_robot(robot2) if robot2 is not None else self.robot1
         self.yaw2_deg = finite(yaw2_deg, "--yaw2")
         self.seed = seed
+        self.environment = environment  # collisions checked in it (None: not checked)
         self.box = self.robot1.box() if box is None else np.asarray(box, dtype=float)
         self.study = None
         self.solution = self._start(point, grasp, study)
@@ -155,7 +155,7 @@ class ViewerApp:
             grasp.on(self.robot1)  # the segment exists
             grasp = replace(grasp, yaw2_deg=self.yaw2_deg, robot2=None)
         self.study = load_samples(study, self.robot1) if study is not None else None
-        return solve_at(self.robot1, pt, grasp, self.robot2, self.seed)
+        return solve_at(self.robot1, pt, grasp, self.robot2, self.seed, self.environment)
 
     # ---- GUI ---------------------------------------------------------------------------
     def _add_status(self) -> None:
@@ -290,7 +290,8 @@ class ViewerApp:
     def _solve_gui(self):
         """The solution at the GUI's point and grasp, or InputError naming the bad field."""
         point = self._gui_position()
-        return solve_at(self.robot1, point, self._gui_grasp(), self.robot2, self.seed)
+        grasp = self._gui_grasp()
+        return solve_at(self.robot1, point, grasp, self.robot2, self.seed, self.environment)
 
     def update(self) -> bool:
         """Re-solve at the GUI's inputs and redraw; False (message in the GUI) if bad."""
@@ -533,7 +534,8 @@ class ViewerApp:
 
     def _draw_meshes(self, i: int) -> list[int]:
         """Configuration i's arms that have meshes, as meshes with their grasp segments on top in
-        the arm's limit colour; returns which arms are drawn so (0: robot 1, 1: robot 2)."""
+        the sticks' colours (limits, collisions); returns which arms are drawn so (0: robot 1, 1:
+        robot 2)."""
         from ..model.meshes import robot2_placement, show_solid
 
         sol = self.solution
@@ -546,11 +548,8 @@ class ViewerApp:
         )
         chords = show_solid((self.meshes.get("/mesh1"), self.meshes.get("/mesh2")), poses)
         if chords:
-            inside = (c.in1, c.in2)
-            rgb = [
-                np.tile(IN_LIMITS[w] if inside[w] else OUTSIDE[w], (len(e), 1))
-                for w, e in chords.items()
-            ]
+            # the chords are the arm's drawn pieces in order: their colours (limits, collisions)
+            rgb = [self.arrays.link_rgb[i][self.arrays.link_arm == w] for w in chords]
             self._links(
                 "/arms/segments",
                 np.concatenate(list(chords.values())),

@@ -23,7 +23,15 @@ from ..model.poses import check_poses, poses_from, quaternion_from_rpy, rotation
 from ..model.robots import Robot
 from .app import DEFAULT_PORT, HOST, ViewerApp
 from .posefailure import PoseFailureSolution, failure_lines, pair_table, solve_pose_failure_at
-from .scene import Configuration, _angles, _limits, check_in_box, table_row
+from .scene import (
+    Configuration,
+    _angles,
+    _limits,
+    check_in_box,
+    checks,
+    table_row,
+    verdict_of,
+)
 
 RPY = "roll, pitch, yaw (deg)"
 QUATERNION = "quaternion"
@@ -56,18 +64,20 @@ class PoseViewSolution:
         return self.pose[:3]
 
 
-def solve_pose_at(robot: Robot, pose, seed: int = 0) -> PoseViewSolution:
-    """The configurations at one pose row: `coopws solve`'s "configurations" for it."""
+def solve_pose_at(robot: Robot, pose, seed: int = 0, environment=None) -> PoseViewSolution:
+    """The configurations at one pose row: `coopws solve`'s "configurations" for it (with their
+    collision verdicts in ``environment``, an ``Environment``; None: not checked)."""
     from .. import api
     from ..counts.multiplicity import configurations
 
     start = time.perf_counter()
-    sol = api.solve_poses(robot, [pose], seed=seed)
+    sol = api.solve_poses(robot, [pose], seed=seed, **checks(environment))
     c = sol.counts
     configs = [
         PoseConfiguration(
             q,
             inside,
+            **verdict_of(sol.free, s),
             position_error=float(sol.position_error[0, s]),
             orientation_error=float(sol.orientation_error[0, s]),
         )
@@ -155,8 +165,19 @@ class PoseViewerApp(ViewerApp):
         port: int = DEFAULT_PORT,
         host: str = HOST,
         seed: int = 0,
+        environment=None,
     ):
-        super().__init__(robot1, pose, grasp, robot2, yaw2_deg, port=port, host=host, seed=seed)
+        super().__init__(
+            robot1,
+            pose,
+            grasp,
+            robot2,
+            yaw2_deg,
+            port=port,
+            host=host,
+            seed=seed,
+            environment=environment,
+        )
 
     def _start(self, pose, grasp, study):
         from ..api import pose_arm
@@ -169,10 +190,10 @@ class PoseViewerApp(ViewerApp):
         pose = check_poses([pose])[0]
         check_in_box(pose[:3], self.box)
         if grasp is None:
-            return solve_pose_at(self.robot1, pose, self.seed)
+            return solve_pose_at(self.robot1, pose, self.seed, self.environment)
         grasp = replace(grasp, yaw2_deg=self.yaw2_deg, robot2=self.robot2)
         grasp.check(self.robot1)
-        return solve_pose_failure_at(self.robot1, pose, grasp, self.seed)
+        return solve_pose_failure_at(self.robot1, pose, grasp, self.seed, self.environment)
 
     def _build_gui(self) -> None:
         gui, pose = self.server.gui, self.solution.pose
@@ -217,8 +238,8 @@ class PoseViewerApp(ViewerApp):
         pose = check_poses([list(position) + list(quat)])[0]
         grasp = self._gui_grasp(robot2=self.robot2, roll_deg=self.gui_roll.value)
         if grasp is None:
-            return solve_pose_at(self.robot1, pose, self.seed)
-        return solve_pose_failure_at(self.robot1, pose, grasp, self.seed)
+            return solve_pose_at(self.robot1, pose, self.seed, self.environment)
+        return solve_pose_failure_at(self.robot1, pose, grasp, self.seed, self.environment)
 
     def _sync_controls(self) -> None:
         """The failure's controls mean nothing before it; the orientation not being edited shows

@@ -16,7 +16,7 @@ import numpy as np
 from ..counts.postfailure import Grasp
 from ..model.placement import placed
 from ..model.robots import Robot
-from .scene import Configuration, _angles, table_row
+from .scene import Configuration, _angles, checks, table_row
 
 
 @dataclass
@@ -54,14 +54,19 @@ class PoseFailureSolution:
         return self.pose[:3]
 
 
-def solve_pose_failure_at(robot1: Robot, pose, grasp: Grasp, seed: int = 0) -> PoseFailureSolution:
+def solve_pose_failure_at(
+    robot1: Robot, pose, grasp: Grasp, seed: int = 0, environment=None
+) -> PoseFailureSolution:
     """The posture pairs at one pose row for ``grasp`` (``api.solve_pose_failure``), each with
-    robot 2's tool frame by forward kinematics and its mating residual (as `coopws solve`)."""
+    robot 2's tool frame by forward kinematics, its mating residual (as `coopws solve`) and its
+    collision verdict in ``environment`` (an ``Environment``; None: not checked)."""
     from .. import api
     from ..counts.posefailure import mating_residual
 
     start = time.perf_counter()
-    res = api.solve_pose_failure(robot1, [pose], grasp, seed, solve_all_real=True)
+    res = api.solve_pose_failure(
+        robot1, [pose], grasp, seed, solve_all_real=True, **checks(environment)
+    )
     pairs = res.posture_pairs(0)
     robot2 = res.robot2_model
     tools = placed(robot2, grasp.delta, grasp.yaw2_deg).fk_pose(
@@ -77,6 +82,8 @@ def solve_pose_failure_at(robot1: Robot, pose, grasp: Grasp, seed: int = 0) -> P
                 p.q2,
                 p.w2 > 0,
                 p.socket[:3, 3].copy(),
+                collision_free=p.collision_free,
+                first_collision=p.first_collision,
                 socket=p.socket,
                 tool2=tool,
                 configurations1=p.w1,

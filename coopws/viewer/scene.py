@@ -22,6 +22,7 @@ from ..errors import InputError
 from ..model.placement import pose_matrix, to_world
 from ..model.robots import Robot, lift3
 from ..study.dataset import load_dataset
+from .collisions import COLLIDING, HIT_RGB, checks, hit_bodies, verdict_of
 
 NO_SEGMENT = "none (pre-failure)"
 ALL_SAMPLES = "all samples"
@@ -75,6 +76,8 @@ class Configuration:
     in2: bool | None = None
     grasp: np.ndarray | None = None  # grasp point P in world coordinates (dim,)
     m2: int | None = None  # robot 2's in-limit configurations at this P
+    collision_free: bool | None = None  # None: not checked (not asked, no model, out of limits)
+    first_collision: tuple[str, str] | None = None  # the first colliding pair of names
 
     @property
     def within_limits(self) -> bool:
@@ -99,10 +102,16 @@ class PointSolution:
 
 
 def solve_at(
-    robot1: Robot, point, grasp: Grasp | None = None, robot2: Robot | None = None, seed: int = 0
+    robot1: Robot,
+    point,
+    grasp: Grasp | None = None,
+    robot2: Robot | None = None,
+    seed: int = 0,
+    environment=None,
 ) -> PointSolution:
     """The configurations at one point: `coopws solve`'s "configurations" (after a failure, the
-    pairs of ``api.solve_post_failure``; robot 2: ``robot2``, placed by ``grasp``)."""
+    pairs of ``api.solve_post_failure``; robot 2: ``robot2``, placed by ``grasp``), each with its
+    collision verdict when an ``environment`` is given (``model.collision.Environment``)."""
     from .. import api
     from ..counts.multiplicity import configurations
 
@@ -110,8 +119,12 @@ def solve_at(
     robot2 = robot2 or robot1
     pts = api.check_points(robot1, [point])
     if grasp is None:
-        c = api.solve_points(robot1, pts, seed).counts
-        configs = [Configuration(q, inside) for _, q, inside in configurations(c, 0, robot1)]
+        sol = api.solve_points(robot1, pts, seed, **checks(environment))
+        c = sol.counts
+        configs = [
+            Configuration(q, inside, **verdict_of(sol.free, s))
+            for s, q, inside in configurations(c, 0, robot1)
+        ]
         return PointSolution(
             pts[0],
             None,
@@ -122,9 +135,18 @@ def solve_at(
             seconds=time.perf_counter() - start,
         )
     res = api.solve_post_failure(
-        robot1, pts, replace(grasp, robot2=robot2), "decomposed", seed, solve_all_real=True
+        robot1,
+        pts,
+        replace(grasp, robot2=robot2),
+        "decomposed",
+        seed,
+        solve_all_real=True,
+        **checks(environment),
     )
-    configs = [Configuration(p.q1, p.in1, p.q2, p.in2, p.grasp, p.m2) for p in res.pairs(0)]
+    configs = [
+        Configuration(p.q1, p.in1, p.q2, p.in2, p.grasp, p.m2, p.collision_free, p.first_collision)
+        for p in res.pairs(0)
+    ]
     return PointSolution(
         pts[0],
         grasp,
@@ -162,6 +184,8 @@ class SceneArrays:
     grasp: np.ndarray | None  # (N, 3)
     link_arm: np.ndarray  # (L,) 0 for robot 1's links, 1 for robot 2's
     joint_arm: np.ndarray  # (J,)
+    colliding: np.ndarray  # (N,) bool: checked and not collision-free
+    hit: np.ndarray  # (N, L) bool: the links on the bodies of the first colliding pair
 
     @property
     def count(self) -> int:
@@ -180,7 +204,8 @@ def scene_arrays(
     arms = [(robot1, [c.q1 for c in configs], [c.in1 for c in configs], 0, None)]
     if solution.grasp is not None:
         arms.append((robot2, [c.q2 for c in configs], [c.in2 for c in configs], 1, solution.grasp))
-    links, link_rgb, joints, joint_rgb, link_arm, joint_arm = [], [], [], [], [], []
+    colliding = np.array([c.collision_free is False for c in configs], dtype=bool)
+    links, link_rgb, joints, joint_rgb, link_arm, joint_arm, hit = [], [], [], [], [], [], []
     for robot, qs, inside, which, grasp in arms:
         q = np.array(qs, dtype=float).reshape(len(configs), robot.n)
         pts, jts = robot.polyline(q), robot.joint_points(q)
@@ -191,9 +216,14 @@ def scene_arrays(
         seg = np.stack([pts[:, :-1], pts[:, 1:]], axis=2)[:, mask]  # (N, L_arm, 2, 3)
         rgb = np.where(
             np.array(inside, dtype=bool)[:, None, None], IN_LIMITS[which], OUTSIDE[which]
-        ).astype(np.uint8)
+        )
+        rgb = np.where(colliding[:, None, None], COLLIDING[which], rgb).astype(np.uint8)
+        bodies = np.array([piece.body for piece in robot.segments()])  # per drawn piece, in order
+        struck = [np.isin(bodies, hit_bodies(c.first_collision, robot, which)) for c in configs]
+        struck = np.array(struck, dtype=bool).reshape(len(configs), bodies.size)
+        hit.append(struck)
         links.append(seg)
-        link_rgb.append(np.broadcast_to(rgb, seg.shape[:2] + (3,)))
+        link_rgb.append(np.where(struck[..., None], HIT_RGB, rgb).astype(np.uint8))
         joints.append(jts)
         joint_rgb.append(np.broadcast_to(rgb, jts.shape[:2] + (3,)))
         link_arm.append(np.full(seg.shape[1], which))
@@ -211,6 +241,8 @@ def scene_arrays(
         grasp,
         np.concatenate(link_arm),
         np.concatenate(joint_arm),
+        colliding,
+        np.concatenate(hit, axis=1),
     )
 
 
@@ -296,6 +328,9 @@ def table_row(i: int, selected: int, c: Configuration, *cells: str) -> str:
     cells, and whether it lies within the limits."""
     num = f"**{i + 1}**" if i == selected else str(i + 1)
     status = "in limits" if c.within_limits else "outside"
+    if c.collision_free is not None:
+        pair = c.first_collision
+        status += ", collision-free" if c.collision_free else f", collides: {pair[0]} × {pair[1]}"
     return "| " + " | ".join([num, *cells, status]) + " |"
 
 
@@ -345,6 +380,8 @@ def panel_markdown(
 def config_label(i: int, c: Configuration) -> str:
     """The selector's label of configuration ``i`` (0-based; shown 1-based) and which robot is
     outside its limits."""
+    if c.collision_free is False:
+        return f"{i + 1}: in limits, collides"
     if c.within_limits:
         return f"{i + 1}: in limits"
     if c.in2 is None:
