@@ -3,6 +3,7 @@
 ``api.solve_pose_failure``'s, and the site shows both."""
 
 import json
+from importlib import resources
 
 import numpy as np
 import pandas as pd
@@ -15,7 +16,7 @@ from coopws.study.pose_config import parse_pose_study
 from coopws.study.pose_study import pose_study
 from coopws.study.schema import FREE_COUNTS
 
-from .support import TINY_POSE_STUDY
+from .support import TINY_POSE_STUDY, run, study_toml
 
 pytest.importorskip("pinocchio")
 
@@ -119,3 +120,22 @@ def test_the_site_shows_both_counts_per_roll(pair, tmp_path):
             "Counting held configurations"
         )  # the headline (free, the default) first
     assert "tiny-pose-free-roll90-collisions.html" in (out / "index.html").read_text()
+
+
+def test_a_bad_collision_table_exits_2_and_writes_nothing(tmp_path):
+    config = tmp_path / "bad.toml"
+    config.write_text(study_toml(TINY) + "\n[collisions]\nfloor_z = nan\n")
+    proc = run("precompute", config, "--out", tmp_path / "out", check=False)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "collisions.floor_z" in proc.stderr and not (tmp_path / "out").exists()
+
+
+def test_an_arm_without_a_collision_model_is_noted_not_refused(tmp_path):
+    # ur5-pose without its [visual] URDF: the same kinematics, no geometry
+    text = resources.files("coopws.data.robots").joinpath("ur5-pose.toml").read_text()
+    bare = text.split("[visual]")[0].replace('name = "ur5-pose"', 'name = "ur5-bare"')
+    (tmp_path / "ur5-bare.toml").write_text(bare)
+    config = {**TINY, "robot2": "ur5-bare.toml", "collisions": COLLISIONS}
+    study = parse_pose_study(config, folder=tmp_path)
+    assert study.checked_environment() is None
+    assert any("no collision model: the counts are not checked" in n for n in study.notes)
