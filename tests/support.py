@@ -271,6 +271,16 @@ TINY_POSE_STUDY = {
 }
 
 
+def assert_precompute_refuses(tmp_path, text: str, field: str) -> None:
+    """``coopws precompute`` of a study TOML ``text``: exit 2, one line naming ``field``, and
+    nothing written."""
+    config = tmp_path / "bad.toml"
+    config.write_text(text)
+    proc = run("precompute", config, "--out", tmp_path / "out", check=False)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert field in proc.stderr and not (tmp_path / "out").exists()
+
+
 def study_toml(config: dict) -> str:
     def value(v):
         if isinstance(v, dict):

@@ -16,7 +16,7 @@ from coopws.study.pose_config import parse_pose_study
 from coopws.study.pose_study import pose_study
 from coopws.study.schema import FREE_COUNTS
 
-from .support import TINY_POSE_STUDY, run, study_toml
+from .support import TINY_POSE_STUDY, assert_precompute_refuses, study_toml
 
 pytest.importorskip("pinocchio")
 
@@ -123,11 +123,8 @@ def test_the_site_shows_both_counts_per_roll(pair, tmp_path):
 
 
 def test_a_bad_collision_table_exits_2_and_writes_nothing(tmp_path):
-    config = tmp_path / "bad.toml"
-    config.write_text(study_toml(TINY) + "\n[collisions]\nfloor_z = nan\n")
-    proc = run("precompute", config, "--out", tmp_path / "out", check=False)
-    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
-    assert "collisions.floor_z" in proc.stderr and not (tmp_path / "out").exists()
+    text = study_toml(TINY) + "\n[collisions]\nfloor_z = nan\n"
+    assert_precompute_refuses(tmp_path, text, "collisions.floor_z")
 
 
 def test_an_arm_without_a_collision_model_is_noted_not_refused(tmp_path):

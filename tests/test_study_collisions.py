@@ -20,7 +20,7 @@ from coopws.study.dataset import load_dataset
 from coopws.study.run import _load, precompute
 from coopws.study.schema import FREE_COUNTS
 
-from .support import SMALL, run, study_toml
+from .support import SMALL, assert_precompute_refuses, run, study_toml
 
 pytest.importorskip("pinocchio")
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,11 +78,8 @@ def test_bad_collision_tables_give_one_line_errors(collisions, needle):
 
 
 def test_a_bad_collision_table_exits_2_and_writes_nothing(tmp_path):
-    config = tmp_path / "bad.toml"
-    config.write_text(study_toml(SMALL) + '\n[collisions]\nheadline = "most"\n')
-    proc = run("precompute", config, "--out", tmp_path / "out", check=False)
-    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
-    assert "collisions.headline" in proc.stderr and not (tmp_path / "out").exists()
+    text = study_toml(SMALL) + '\n[collisions]\nheadline = "most"\n'
+    assert_precompute_refuses(tmp_path, text, "collisions.headline")
 
 
 def test_the_digest_follows_the_collision_table():
