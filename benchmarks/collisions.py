@@ -3,7 +3,8 @@ configuration pair of the UR5 and a UR5 helper with a floor and a box, one Pinoc
 arms checked batched in C++ (coopws's way; every pair, and through coal's broad phase) against
 the cross pairs alone posed by Pinocchio and checked by ``coal.collide`` from Python (the
 alternative), and the verdicts' agreement with python-fcl (tests/oracle_collisions.py) on 10^4
-pairs.
+pairs; then the pose arms' socket pairs (a ur5-pose held by a ur10-pose): µs per pair checked and
+their agreement with python-fcl.
 
 Run: ``PYTHONPATH=. .venv/bin/python -m benchmarks.collisions``
 """
@@ -18,7 +19,7 @@ import numpy as np
 from coopws import api
 from coopws.counts.collisions import free_mask, verdicts
 from coopws.model.collision import Environment, collision_model, pair_model
-from tests.oracle_collisions import pair_agreement
+from tests.oracle_collisions import pair_agreement, pose_pair_agreement
 
 N = 10_000
 
@@ -87,6 +88,42 @@ def coal_cross_us(ur5, q, delta: float, count: int = 1000) -> float:
     return (time.perf_counter() - start) / count * 1e6
 
 
+def socket_pairs(poses: int, seed: int = 11) -> tuple[object, np.ndarray]:
+    """(the pair model, (R, 12) angles): every in-limit posture pair of ``poses`` random reachable
+    poses of ur5-pose (tool frames of uniform angles) held on segment 3 at a = 0.5, φ = 0°, by a
+    ur10-pose at δ = 0.8 m, ψ = 180°, on a floor at z = 0."""
+    from coopws.model.poses import poses_from
+
+    ur5, ur10 = api.load_robot("ur5-pose"), api.load_robot("ur10-pose")
+    frames = ur5.fk_pose(np.random.default_rng(seed).uniform(-math.pi, math.pi, (poses, 6)))
+    grasp = api.Grasp(0.8, 0.5, "3", robot2=ur10, roll_deg=0.0)
+    res = api.solve_pose_failure(ur5, poses_from(frames[:, :3, 3], frames[:, :3, :3]), grasp)
+    q = [np.hstack([p.q1, p.q2]) for t in range(poses) for p in res.posture_pairs(t) if p.w1 * p.w2]
+    return pair_model(ur5, ur10, 0.8, 180.0, 3, Environment(0.0)), np.array(q)
+
+
+def pose_main(poses: int = 400) -> None:
+    """The socket pairs' figures: µs per pair checked (batched through the broad phase as a study
+    checks them; with the first colliding pair named as ``coopws solve`` does), and python-fcl's
+    agreement on them."""
+    model, q = socket_pairs(poses)
+    free = free_mask(model, q)
+    links = len(model.geometry.collisionPairs)
+    print(f"socket pairs (ur5-pose held by ur10-pose, floor z = 0): {len(q)}, "
+          f"{free.mean():.1%} free, {links} pairs of links")  # fmt: skip
+    print(f"socket pairs through coal's broad phase, µs per pair: {broad_phase_us(model, q):.1f}")
+    print(f"socket pairs, first pairs named, µs per pair: {combined_us(model, q):.1f}")
+    start = time.perf_counter()
+    figures = pose_pair_agreement(40)
+    gaps = figures["gaps"]
+    print(
+        f"python-fcl agreement on {figures['pairs']} socket pairs: {figures['share']:.4%} "
+        f"({len(gaps)} disagreements, largest contact gap "
+        f"{max(gaps) * 1e3 if gaps else 0:.3f} mm); free {figures['free']:.1%}, first collision "
+        f"robot 1-robot 2 {figures['between']:.1%}; {time.perf_counter() - start:.0f} s"
+    )
+
+
 def main() -> None:
     ur5 = api.load_robot("ur5")
     box = api.Box((0.25, 0.0, 0.3), (0.1, 0.3, 0.2), 30.0)
@@ -115,6 +152,7 @@ def main() -> None:
         f"robot 1-robot 2 {figures['between']:.1%}, grasping {figures['held']:.1%}; "
         f"{time.perf_counter() - start:.0f} s"
     )
+    pose_main()
 
 
 if __name__ == "__main__":

@@ -346,6 +346,16 @@ def main() -> None:
         studies[-1]["seconds"] / studies[-2]["seconds"]
     )
     figures["ur5_small_us_per_configuration_checked"] = studies[-1]["us_per_configuration_checked"]
+    studies += with_and_without_collisions(
+        ROOT / "precompute" / "small" / "ur5-pose-failure.toml",
+        "ur5-pose held by ur5-pose or ur10-pose (small pose study: N=400, 4x3, 2 rolls)",
+    )
+    figures["ur5_pose_small_collisions_time_over_without"] = (
+        studies[-1]["seconds"] / studies[-2]["seconds"]
+    )
+    figures["ur5_pose_small_us_per_configuration_checked"] = studies[-1][
+        "us_per_configuration_checked"
+    ]
     if os.environ.get("FULL"):
         studies.append(
             study_run(
