@@ -119,7 +119,10 @@ def test_the_site_shows_both_counts_per_roll(pair, tmp_path):
         assert omega.index("collision-free held configurations") < omega.index(
             "Counting held configurations"
         )  # the headline (free, the default) first
-    assert "tiny-pose-free-roll90-collisions.html" in (out / "index.html").read_text()
+    index = (out / "index.html").read_text()
+    assert "tiny-pose-free-roll90-collisions.html" in index
+    overview = index[index.index("Pose fault-tolerance studies") :]
+    assert "<td>m_f_free</td>" in overview  # the headline count, free by default
 
 
 def test_a_bad_collision_table_exits_2_and_writes_nothing(tmp_path):

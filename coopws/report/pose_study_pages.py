@@ -21,7 +21,14 @@ from ..study.dataset import Dataset
 from ..study.pose_config import KIND
 from . import figures as F
 from .collision_pages import collisions_page, has_collisions
-from .omega_pages import default_lam, fmt, helpers_page, lam_label, omega_page
+from .omega_pages import (
+    COUNT_SYMBOLS,
+    default_lam,
+    fmt,
+    helpers_page,
+    lam_label,
+    omega_page,
+)
 from .records import Link, Page, Prose, Section, slug
 
 TABLES = ("samples", "wcap", "wf", "omega", "optimum")
@@ -245,13 +252,16 @@ def _wf_section(b, ps: PoseStudy) -> Section:
 
 def pose_overview_section(b) -> Section:
     """The overview's table of the site's pose studies: |W1| and the best Ω_λ at λ = 1/3 (or the
-    first λ) per study, helper and roll, counting held configurations."""
+    first λ) per study, helper and roll, counting held configurations (the collision-free ones
+    where the study headlines them)."""
     rows = []
     for ps in b.poses:
         w1 = w1_rows(ps)[0][0][1]
         opt = ps.tables["optimum"]
         lam = default_lam(sorted(set(float(v) for v in opt["lam"])))
-        best = opt[(opt["count"] == "held") & np.isclose(opt["lam"], lam)]
+        free = ps.meta.get("collisions", {}).get("headline") == "free"
+        count = "held_free" if free else "held"
+        best = opt[(opt["count"] == count) & np.isclose(opt["lam"], lam)]
         best = best.loc[best.groupby(["robot2", "roll"], sort=False)["omega"].idxmax()]
         for _, r in best.iterrows():
             rows.append(
@@ -264,6 +274,7 @@ def pose_overview_section(b) -> Section:
                     r["segment"],
                     f"{r['delta']:.4g}",
                     f"{r['a']:.4g}",
+                    COUNT_SYMBOLS[count],
                     fmt(r["omega"], r["omega_se"]),
                 ]
             )
@@ -272,7 +283,7 @@ def pose_overview_section(b) -> Section:
         "Pose fault-tolerance studies",
         [
             b.table(
-                header + ["Ω* (m_f) ± SE, m³"],
+                header + ["count", "Ω* ± SE, m³"],
                 rows,
                 caption="Per helper and socket roll φ, the failure case (segment) whose optimum "
                 "Ω_λ is largest; poses uniform in robot 1's box × SO(3)",
