@@ -153,3 +153,15 @@ def test_the_socket_pair_verdicts_agree_with_python_fcl():
     assert figures["pairs"] >= 300
     assert figures["free"] > 0.01 and figures["between"] > 0.1  # both kinds are common
     assert all(g <= CONTACT_TOL for g in figures["gaps"]), figures["gaps"]
+
+
+def test_a_negative_capsule_radius_on_a_pose_arm_is_refused(tmp_path):
+    text = resources.files("coopws.data.robots").joinpath("ur5-pose.toml").read_text()
+    arm = tmp_path / "ur5-capsules.toml"
+    arm.write_text(text.split("[visual]")[0] + "\n[collision]\nradius = -0.04\n")
+    proc = run(
+        "solve", arm, *POSE[:3], "--quat", *POSE[3:], "--delta", 0.8, "--a", 0.5,
+        "--segment", 3, "--collisions", "--json", check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert "field radius" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
