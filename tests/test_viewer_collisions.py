@@ -9,9 +9,8 @@ from coopws.counts.postfailure import Grasp
 from coopws.model.collision import Environment
 from coopws.model.robot_files import load_robot
 from coopws.viewer import app as viewer
-from coopws.viewer.collisions import COLLIDING, HIT_RGB
+from coopws.viewer.collisions import COLLIDING, HIT_RGB, IN_LIMITS, OUTSIDE
 from coopws.viewer.pose import PoseViewerApp
-from coopws.viewer.scene import IN_LIMITS, OUTSIDE
 
 from .support import solve_json, ur_pose
 
@@ -152,3 +151,31 @@ def test_the_command_line_asks_for_the_checks_by_any_of_its_options():
     assert environment("--collisions") == Environment()
     assert environment("--floor-z", "0.1") == Environment(0.1)
     assert len(environment("--obstacle", *"0 0 0 1 1 1 0".split()).boxes) == 1
+
+
+def test_a_urdf_arm_colours_its_drawn_pieces_by_their_bodies():
+    """ur5-urdf's drawing has a piece more than its grasp segments (the base's, from the URDF
+    root to joint 1): each piece is coloured by its own body. No solve: the configurations are
+    given, their verdicts ``api.collision_free``'s on a floor at z = 0."""
+    from coopws import api
+    from coopws.viewer.scene import Configuration, PointSolution, scene_arrays
+
+    robot = load_robot("ur5-urdf")
+    # straight up (free), level (the wrist on the floor), elbow at 90° (free), folded (self)
+    q = np.radians([[0.0, -90.0, 0.0], [0.0, 0.0, 0.0], [0.0, -90.0, 90.0], [0.0, -90.0, 160.0]])
+    free, first = api.collision_free(robot, q, floor_z=0.0)
+    assert free.tolist() == [True, False, True, False]
+    configs = [
+        Configuration(qk, True, collision_free=bool(f), first_collision=p)
+        for qk, f, p in zip(q, free, first)
+    ]
+    arr = scene_arrays(robot, PointSolution(np.zeros(3), None, configs, 4, 4, 0))
+    assert arr.links.shape[:2] == arr.link_rgb.shape[:2] == arr.hit.shape == (4, 5)
+    np.testing.assert_array_equal(arr.colliding, ~free)
+    bodies = [0, 1, 2, 3, 3]  # the base's piece, then segments 1, 2, 3 and the tool's
+    for i, pair in enumerate(first):
+        want = np.isin(bodies, [POSITION_BODY[n] for n in (pair or ()) if n in POSITION_BODY])
+        np.testing.assert_array_equal(arr.hit[i], want)
+        rgb = arr.link_rgb[i]
+        assert (rgb[want] == HIT_RGB).all() and not (rgb[~want] == HIT_RGB).all(axis=1).any()
+    assert arr.hit[3].tolist() == [False, True, False, True, True]  # shoulder × wrist 2

@@ -21,6 +21,7 @@ import numpy as np
 from ..counts.postfailure import Grasp
 from ..errors import InputError, finite
 from ..model.robot_files import load_robot
+from .collisions import segment_rgb
 from .scene import (
     ALL_SAMPLES,
     BASE_RGB,
@@ -548,8 +549,7 @@ class ViewerApp:
         )
         chords = show_solid((self.meshes.get("/mesh1"), self.meshes.get("/mesh2")), poses)
         if chords:
-            # the chords are the arm's drawn pieces in order: their colours (limits, collisions)
-            rgb = [self.arrays.link_rgb[i][self.arrays.link_arm == w] for w in chords]
+            rgb = [segment_rgb(c, w, (self.robot1, self.robot2)[w]) for w in chords]
             self._links(
                 "/arms/segments",
                 np.concatenate(list(chords.values())),

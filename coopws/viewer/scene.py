@@ -22,16 +22,12 @@ from ..errors import InputError
 from ..model.placement import pose_matrix, to_world
 from ..model.robots import Robot, lift3
 from ..study.dataset import load_dataset
-from .collisions import COLLIDING, HIT_RGB, checks, hit_bodies, verdict_of
+from .collisions import HIT_RGB, arm_rgb, checks, hit_bodies, verdict_of
 
 NO_SEGMENT = "none (pre-failure)"
 ALL_SAMPLES = "all samples"
 SLICE_BAND = 1.0 / 40.0  # slice half-thickness as a fraction of the box width on that axis
 
-# Robot 1 and robot 2 share the meaning of the hue (green: within the limits, orange: real but
-# outside them); robot 2 is a lighter shade so the two arms stay apart where they meet at P.
-IN_LIMITS = ((34, 139, 34), (120, 200, 120))
-OUTSIDE = ((225, 85, 10), (245, 160, 110))
 BASE_RGB = ((70, 70, 80), (130, 130, 140))
 Q_RGB = (200, 20, 60)
 P_RGB = (30, 90, 220)
@@ -214,11 +210,8 @@ def scene_arrays(
         pts, jts = lift3(pts), lift3(jts)
         mask = link_mask(robot)
         seg = np.stack([pts[:, :-1], pts[:, 1:]], axis=2)[:, mask]  # (N, L_arm, 2, 3)
-        rgb = np.where(
-            np.array(inside, dtype=bool)[:, None, None], IN_LIMITS[which], OUTSIDE[which]
-        )
-        rgb = np.where(colliding[:, None, None], COLLIDING[which], rgb).astype(np.uint8)
-        bodies = np.array([piece.body for piece in robot.segments()])  # per drawn piece, in order
+        rgb = arm_rgb(inside, colliding, which)[:, None, :]
+        bodies = piece_bodies(robot)
         struck = [np.isin(bodies, hit_bodies(c.first_collision, robot, which)) for c in configs]
         struck = np.array(struck, dtype=bool).reshape(len(configs), bodies.size)
         hit.append(struck)
@@ -244,6 +237,14 @@ def scene_arrays(
         colliding,
         np.concatenate(hit, axis=1),
     )
+
+
+def piece_bodies(robot: Robot) -> np.ndarray:
+    """The body of each drawn piece of ``robot.polyline`` (``link_mask``'s, in order): the piece
+    to joint 1's origin is the base's, a piece ending at a vertex turns with that vertex's joint,
+    the last one (to the task point) with joint n."""
+    _, _, vertices = robot.frames_cs(np.ones(robot.n), np.zeros(robot.n))
+    return np.array([0, *(k for k, _ in vertices), robot.n])[link_mask(robot)]
 
 
 # ---- a study's samples --------------------------------------------------------------------
