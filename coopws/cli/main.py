@@ -7,7 +7,6 @@ import argparse
 import ctypes
 import math
 import re
-import signal
 import sys
 from fractions import Fraction
 from pathlib import Path
@@ -15,16 +14,15 @@ from pathlib import Path
 from .. import __version__
 from ..errors import InputError, RunFault
 from ..model import units
-from ..model.poses import POSE_COLUMNS, check_poses, quaternion_from_rpy
-from . import robots_verb
+from . import robots_verb, view_verb
 from .options import (
+    add_collision_args,
     add_min_lever,
-    checked_environment,
     environment_of,
     failure_case,
+    target_rows,
     warn_short_lever,
 )
-from .points import read_points
 from .records import (
     beyond_reach,
     collision_note,
@@ -118,42 +116,20 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument(
         "--seed", type=_seed, default=0, help="seed of the random start parameters p*"
     )
-    _add_collision_args(
+    add_collision_args(
         solve,
         "check every in-limit configuration against the arm itself: m_free, and per "
         "configuration collision_free and first_collision; after a failure each (robot 1, robot 2) "
         "pair, both arms and each other less the grasp contact: m_f_free and n_pairs_free",
+        _float,
     )
     solve.add_argument("--json", action="store_true", help="print one JSON object per point")
     from .study_verbs import add_study_verbs
 
     add_study_verbs(verbs, _add_failure_args, _float, _seed)
 
-    view = verbs.add_parser(
-        "view",
-        help="live 3D view of the configurations at a point or pose (viser)",
-        description="Serve a live 3D view (viser, on 127.0.0.1) of every configuration at a "
-        "point, pre-failure or, with --delta, --a and --segment, post-failure; "
-        "the GUI moves the point and the grasp and re-solves. A pose arm: at the pose "
-        "X Y Z with --quat or --rpy, after a failure also with --roll. Ctrl-C stops it.",
-    )
-    _add_point_args(view)
-    _add_orientation_args(view)
-    _add_failure_args(view)
-    _add_roll_arg(view)
-    _add_collision_args(
-        view,
-        "check every in-limit configuration (pair) as `solve --collisions` does: the colliding "
-        "ones drawn purple, their first colliding pair's links red",
-    )
-    view.add_argument(
-        "--study",
-        type=Path,
-        metavar="DATASET",
-        help="a study dataset directory: its samples as a point cloud coloured by m1",
-    )
-    view.add_argument(
-        "--port", type=int, default=8080, help="port on 127.0.0.1 (default 8080; 0: any free one)"
+    view_verb.add_view_verb(
+        verbs, (_add_point_args, _add_orientation_args, _add_failure_args, _add_roll_arg), _float
     )
 
     site = verbs.add_parser(
@@ -207,52 +183,6 @@ def _add_orientation_args(p):
         metavar=("R", "P", "Y"),
         help="a pose arm's target orientation: roll, pitch, yaw in degrees about the fixed axes "
         "x, y, z (URDF: R = Rz(Y)·Ry(P)·Rx(R))",
-    )
-
-
-def target_rows(args, robot):
-    """The targets of ``coopws solve``/``view``: points (T, dim), or a pose arm's pose rows (T, 7)
-    from the coordinates and --quat / --rpy, or from --points."""
-    from .. import api
-
-    pose = robot.task == "pose"
-    orientation = args.quat if args.quat is not None else args.rpy
-    if not pose and orientation is not None:
-        flag = "--quat" if args.quat is not None else "--rpy"
-        raise InputError(flag, orientation, f"{robot.name} is a position arm: give a point only")
-    if getattr(args, "points", None) is not None:
-        if args.coords or orientation is not None:
-            raise InputError("coords", args.coords, "give either a target or --points, not both")
-        return read_points(args.points, robot.dim, POSE_COLUMNS if pose else None)
-    if not pose:
-        return api.check_points(robot, [args.coords])
-    if len(args.coords) != 3:
-        raise InputError("coords", args.coords, f"{robot.name} needs X Y Z and --quat or --rpy")
-    if orientation is None:
-        raise InputError(
-            "--quat", None, f"{robot.name} is a pose arm: give the orientation (--quat or --rpy)"
-        )
-    quat = args.quat if args.quat is not None else quaternion_from_rpy(*args.rpy).tolist()
-    return check_poses([list(args.coords) + list(quat)], "--quat" if args.quat else "--rpy")
-
-
-def _add_collision_args(p, what: str):
-    """--collisions (its help ``what``), --floor-z and --obstacle."""
-    p.add_argument("--collisions", action="store_true", help=what)
-    p.add_argument(
-        "--floor-z",
-        type=_float("--floor-z"),
-        metavar="Z",
-        help="a floor at height Z metres in the arm's base frame (implies --collisions)",
-    )
-    p.add_argument(
-        "--obstacle",
-        nargs=7,
-        type=float,  # finite and positive where it matters: checked by the Environment
-        action="append",
-        metavar=("CX", "CY", "CZ", "SX", "SY", "SZ", "YAW"),
-        help="a box obstacle: centre and size in metres, yaw in degrees about z, in robot 1's "
-        "base frame; repeatable (implies --collisions)",
     )
 
 
@@ -400,48 +330,6 @@ def _solve_post_failure(args, robot, points, grasp, obstacles) -> None:
         emit(record, args.json)
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
-def _stop_on_signals() -> None:
-    """Ctrl-C and SIGTERM stop the server cleanly, also where the parent left SIGINT ignored or
-    blocked (a script's background job inherits SIGINT ignored, and Python then keeps it so)."""
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _interrupt)
-
-
-def cmd_view(args) -> None:
-    """``coopws view``: serve the live 3D viewer until Ctrl-C."""
-    from .. import api
-    from ..viewer.app import ViewerApp
-
-    robot = api.load_robot(args.robot)
-    target = target_rows(args, robot)[0]
-    grasp = failure_case(args, robot)
-    environment = checked_environment(args)
-    # robot 2 as the grasp resolved it; before a failure the GUI may pick one later
-    robot2 = grasp.robot2 if grasp is not None else args.robot2
-    at = (robot, target, grasp, robot2, args.yaw2)
-    if robot.task == "pose":
-        from ..viewer.pose import PoseViewerApp
-
-        if args.study is not None:
-            raise InputError("--study", str(args.study), "studies are of position arms")
-        app = PoseViewerApp(*at, port=args.port, environment=environment)
-    else:
-        app = ViewerApp(*at, args.study, args.port, environment=environment)
-    _stop_on_signals()
-    # a Ctrl-C right after the address is printed, before serve_forever's own handler, stops cleanly
-    try:
-        print(f"coopws view: serving {app.url} (Ctrl-C stops)", flush=True)
-        app.serve_forever()
-    except KeyboardInterrupt:
-        app.stop()
-    print("coopws view: stopped", flush=True)
-
-
 def cmd_site(args) -> None:
     """``coopws site``: render the static report from the datasets; prints its index page."""
     from ..report.site import build_site
@@ -475,7 +363,7 @@ def main(argv=None) -> int:
         {
             "robots": robots_verb.cmd_robots,
             "solve": cmd_solve,
-            "view": cmd_view,
+            "view": view_verb.cmd_view,
             "site": cmd_site,
             **handlers(),
         }[args.verb](args)

@@ -1,9 +1,10 @@
 """The pages of a pose fault-tolerance study (``kind = "pose-failure"``): its measures in
-R³ × SO(3) with what they assume, and per socket roll φ the position studies' Ω_λ and helper pages
-(``omega_pages``), drawn from the rows of that roll.
+R³ × SO(3) with what they assume and the helpers ranked by their optimum over (ψ, δ, a, φ), and per
+socket roll φ the position studies' Ω_λ and helper pages (``omega_pages``), drawn from the rows of
+that roll.
 
 A pose study is a directory whose ``metadata.json`` says ``"kind": "pose-failure"``, with the
-samples, wcap, wf, omega and optimum tables (``study.pose_study``).
+samples, wcap, wf, omega, optimum and optimum_overall tables (``study.pose_study``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import pandas as pd
 
 from ..counts.measures import estimate
 from ..model.robots import robot_from_dict
-from ..study.dataset import Dataset
+from ..study.dataset import Dataset, load_any_dataset
 from ..study.pose_config import KIND
 from . import figures as F
 from .collision_pages import collisions_page, has_collisions
@@ -25,13 +26,13 @@ from .omega_pages import (
     COUNT_SYMBOLS,
     default_lam,
     fmt,
+    headline,
     helpers_page,
     lam_label,
     omega_page,
+    optimum_cells,
 )
 from .records import Link, Page, Prose, Section, slug
-
-TABLES = ("samples", "wcap", "wf", "omega", "optimum")
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,7 @@ class PoseStudy:
             if "roll" in frame
             else frame
             for name, frame in self.tables.items()
+            if name != "optimum_overall"  # over every roll: not one roll's
         }
         meta = {**self.meta, "study": roll_name(self.name, roll)}
         return Dataset(meta, tables, self.path)
@@ -90,11 +92,10 @@ def is_pose_study(path: Path) -> bool:
 
 
 def load_pose_study(path: Path) -> PoseStudy:
-    """The pose study in directory ``path``."""
-    path = Path(path)
-    meta = json.loads((path / "metadata.json").read_text(encoding="utf-8"))
-    tables = {name: pd.read_parquet(path / f"{name}.parquet") for name in TABLES}
-    return PoseStudy(path, meta, tables)
+    """The pose study in directory ``path`` (``dataset.load_any_dataset``: one line if it is
+    unfinished or lacks a table)."""
+    ds = load_any_dataset(path)
+    return PoseStudy(ds.path, ds.meta, ds.tables)
 
 
 def pose_pages(b, ps: PoseStudy) -> list[Page]:
@@ -205,7 +206,46 @@ def measures_page(b, ps: PoseStudy) -> Page:
         )
     )
     page.sections.append(_wf_section(b, ps))
+    page.sections.append(_overall_section(b, ps))
     return page
+
+
+def _overall_section(b, ps: PoseStudy) -> Section:
+    """Per segment the helpers ranked by their optimum of Ω_λ (m_f, and with [collisions] m_f_free,
+    the headline's first) over (ψ, δ, a, φ), at every λ, with the cells and helpers tied with it."""
+    opt = ps.tables["optimum_overall"]
+    counts = [c for c in ("held", "held_free") if c in set(opt["count"])]
+    counts.sort(key=lambda c: c.endswith("_free") != (headline(ps) == "free"))
+    header = ["segment", "λ", "robot 2", "rank", "ψ* (°)", "δ* (m)", "a*", "φ* (°)"]
+    tables = []
+    for k, count in enumerate(counts):
+        held = opt[opt["count"] == count].sort_values(
+            ["segment", "lam", "helper_rank"], kind="stable"
+        )
+        rows = [
+            [
+                r["segment"],
+                lam_label(r["lam"]),
+                r["robot2"],
+                f"{r['helper_rank']}"
+                + (" (tied with the best)" if r["helper_tied"] and r["helper_rank"] > 1 else ""),
+                *optimum_cells(r, ("yaw2", "delta", "a", "roll")),
+            ]
+            for _, r in held.iterrows()
+        ]
+        tables.append(
+            b.table(
+                header + [f"Ω* ({COUNT_SYMBOLS[count]}) ± SE, m³", "cells tied"],
+                rows,
+                caption="Each helper's optimum of Ω_λ over every cell and socket roll, ranked per "
+                "segment and λ on the same samples; cells tied: within 2 SE of the optimum "
+                "(paired), the optimum included. The per-φ maps are the Ω pages'.",
+                # the whole table, every count, for download once
+                fid=f"{ps.name}-pose-optimum-overall" if k == 0 else None,
+                data=opt,
+            )
+        )
+    return Section("The best socket over (ψ, δ, a, φ)", tables)
 
 
 def _wf_section(b, ps: PoseStudy) -> Section:
@@ -252,17 +292,16 @@ def _wf_section(b, ps: PoseStudy) -> Section:
 
 def pose_overview_section(b) -> Section:
     """The overview's table of the site's pose studies: |W1| and the best Ω_λ at λ = 1/3 (or the
-    first λ) per study, helper and roll, counting held configurations (the collision-free ones
-    where the study headlines them)."""
+    first λ) over (ψ, δ, a, φ) per study and helper, counting held configurations (the
+    collision-free ones where the study headlines them)."""
     rows = []
     for ps in b.poses:
         w1 = w1_rows(ps)[0][0][1]
-        opt = ps.tables["optimum"]
+        opt = ps.tables["optimum_overall"]
         lam = default_lam(sorted(set(float(v) for v in opt["lam"])))
-        free = ps.meta.get("collisions", {}).get("headline") == "free"
-        count = "held_free" if free else "held"
+        count = "held_free" if headline(ps) == "free" else "held"
         best = opt[(opt["count"] == count) & np.isclose(opt["lam"], lam)]
-        best = best.loc[best.groupby(["robot2", "roll"], sort=False)["omega"].idxmax()]
+        best = best.loc[best.groupby("robot2", sort=False)["omega"].idxmax()]
         for _, r in best.iterrows():
             rows.append(
                 [
@@ -278,15 +317,15 @@ def pose_overview_section(b) -> Section:
                     fmt(r["omega"], r["omega_se"]),
                 ]
             )
-    header = ["pose study", "|W1| (m) ± SE, m³", "robot 2", "φ (°)", "λ", "segment", "δ*", "a*"]
+    header = ["pose study", "|W1| (m) ± SE, m³", "robot 2", "φ* (°)", "λ", "segment", "δ*", "a*"]
     return Section(
         "Pose fault-tolerance studies",
         [
             b.table(
                 header + ["count", "Ω* ± SE, m³"],
                 rows,
-                caption="Per helper and socket roll φ, the failure case (segment) whose optimum "
-                "Ω_λ is largest; poses uniform in robot 1's box × SO(3)",
+                caption="Per helper, the failure case (segment) whose optimum Ω_λ over (ψ, δ, a, "
+                "φ) is largest, and its socket roll φ*; poses uniform in robot 1's box × SO(3)",
             )
         ],
     )
