@@ -5,6 +5,7 @@ study would, no solve is run."""
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from coopws.study.pose_config import parse_pose_study
@@ -18,7 +19,11 @@ CONFIG |= {"segments": ["3"], "lam": [0.0]}
 N = CONFIG["samples"]
 
 
-def synthetic(config):
+# the sample poses' rows (unused by the reduction) and no replicates
+ROWS = (np.hstack([np.zeros((N, 3)), np.tile([1.0, 0, 0, 0], (N, 1))]), None)
+
+
+def synthetic_data() -> dict[str, np.ndarray]:
     """Counts (N, H=2, Y=1, D=2, A=2, G=1, P=2) with a known optimum: for helper ur10-pose the cell
     (δ 1.0, a 0, φ 90°), which roll 0 lacks; at (δ 1.0, a 1, φ 0) a rival one sample short of it
     (a tie within 2 SE); helper ur5-pose holds the same counts (the helpers tie exactly) except
@@ -31,7 +36,7 @@ def synthetic(config):
     m_f[0, 1, 0, 1, 1, 0, 0] -= 1  # its rival: a paired difference of 1/N, SE ≈ 1/N
     m_f[:, 0] = m_f[:, 1]
     m_f[:, 0, 0, 1, 0, 0, 1] -= 1
-    data = {
+    return {
         "m1": m1,
         "postures1": m1,
         "failed1": np.zeros(N, dtype=np.int32),
@@ -40,8 +45,12 @@ def synthetic(config):
         "n_pairs": 2 * m_f,
         "failed_f": np.zeros((1, 2, 1, 2, 2, 1, 2), dtype=np.int64),
     }
-    rows = np.hstack([np.zeros((N, 3)), np.tile([1.0, 0, 0, 0], (N, 1))])
-    return pose_tables(config, (rows, None), data), m_f
+
+
+def synthetic(config):
+    """``pose_tables`` of ``synthetic_data`` and its m_f."""
+    data = synthetic_data()
+    return pose_tables(config, ROWS, data), data["m_f"]
 
 
 @pytest.fixture(scope="module")
@@ -86,3 +95,46 @@ def test_the_helpers_are_ranked_on_the_optimum_over_the_roll(tables):
         # difference of 1/N against ur10-pose's, within 2 SE: tied
         assert (rows.loc["ur5-pose", "delta"], rows.loc["ur5-pose", "a"]) == (1.0, 1.0)
         assert bool(rows.loc["ur5-pose", "helper_tied"])
+
+
+def test_the_free_counts_get_the_optimum_over_the_roll_as_the_counts_do():
+    """With [collisions] the free counts are one more count through the same reduction: their
+    optimum over (ψ, δ, a, φ), its ties, the helpers' ranking and omega's *_overall columns are
+    those of a study whose counts were the free ones (m1_free and m2_free giving the gap), and
+    the plain counts' rows stay as without them. The collisions block the plain optimum (φ = 90°),
+    so the free one moves to its rival at φ = 0°."""
+    config = parse_pose_study({**CONFIG, "lam": [0.0, 0.5]})
+    data = synthetic_data()
+    plain = pose_tables(config, ROWS, data)
+    rng = np.random.default_rng(7)
+    m_f_free = data["m_f"].copy()
+    m_f_free[:, :, 0, 1, 0, 0, 1] = 0  # every pair at the plain optimum collides
+    free = {
+        "m1_free": data["m1"] - rng.integers(0, 2, N),
+        "m2_free": rng.integers(0, 3, (N, 2, 1, 2)),
+        "m_f_free": m_f_free,
+        "n_pairs_free": 2 * m_f_free,
+    }
+    both = pose_tables(config, ROWS, {**data, **free})
+    alone = pose_tables(
+        config,
+        ROWS,
+        {
+            **data,
+            "m1": free["m1_free"],
+            "m2": free["m2_free"],
+            "m_f": m_f_free,
+            "n_pairs": 2 * m_f_free,
+        },
+    )
+    renamed = {"held_free": "held", "pairs_free": "pairs"}
+    for name in ("optimum_overall", "optimum", "omega"):
+        got = both[name]
+        free_rows = got[got["count"].isin(renamed)].assign(count=lambda f: f["count"].map(renamed))
+        pd.testing.assert_frame_equal(free_rows.reset_index(drop=True), alone[name])
+        kept = got[~got["count"].isin(renamed)].reset_index(drop=True)
+        pd.testing.assert_frame_equal(kept, plain[name][kept.columns])
+    overall = both["optimum_overall"]
+    best = overall[(overall["count"] == "held_free") & (overall["robot2"] == "ur10-pose")]
+    assert (best.iloc[0]["delta"], best.iloc[0]["a"], best.iloc[0]["roll"]) == (1.0, 1.0, 0.0)
+    assert not both["omega"]["tied_overall"].isna().any()

@@ -4,6 +4,7 @@
 
 import json
 from importlib import resources
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -11,6 +12,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from coopws import api
+from coopws.cli.main import main
+from coopws.cli.view_verb import pose_study_grasp
 from coopws.report.site import build_site
 from coopws.study.pose_config import parse_pose_study
 from coopws.study.pose_study import pose_study
@@ -23,7 +26,7 @@ pytest.importorskip("pinocchio")
 BOX = {"centre": [0.3, -0.3, 0.3], "size": [0.15, 0.3, 0.3], "yaw_deg": 20.0}
 COLLISIONS = {"floor_z": -0.05, "obstacles": [BOX]}
 TINY = {**TINY_POSE_STUDY, "name": "tiny-pose-free"}
-TABLES = ("samples", "wcap", "wf", "omega", "optimum")
+TABLES = ("samples", "wcap", "wf", "omega", "optimum", "optimum_overall")
 
 
 @pytest.fixture(scope="module")
@@ -119,10 +122,39 @@ def test_the_site_shows_both_counts_per_roll(pair, tmp_path):
         assert omega.index("collision-free held configurations") < omega.index(
             "Counting held configurations"
         )  # the headline (free, the default) first
+    measures = (out / "tiny-pose-free-pose-measures.html").read_text(encoding="utf-8")
+    overall = measures[measures.index("The best socket over (ψ, δ, a, φ)") :]
+    # the helpers ranked by each count's optimum over every roll, the headline (free) first
+    assert 0 < overall.index("Ω* (m_f_free) ± SE") < overall.index("Ω* (m_f) ± SE")
     index = (out / "index.html").read_text()
     assert "tiny-pose-free-roll90-collisions.html" in index
     overview = index[index.index("Pose fault-tolerance studies") :]
     assert "<td>m_f_free</td>" in overview  # the headline count, free by default
+
+
+def test_query_and_view_take_the_free_optimum_over_the_roll(pair, capsys):
+    free, _ = pair
+    overall = pd.read_parquet(free / "optimum_overall.parquet")
+    assert set(overall["count"]) == {"held", "pairs", "held_free", "pairs_free"}
+    assert main(["query", str(free), "--segment", "3", "--count", "held_free", "--json"]) == 0
+    records = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    want = overall[(overall["count"] == "held_free") & (overall["segment"] == "3")]
+    assert len(records) == len(want) == 2 * 3  # helpers × λ
+    want = want.set_index(["robot2", "lam"])
+    for r in records:
+        w = want.loc[(r["robot2"], r["lam"])]
+        assert [r[k] for k in ("omega", "roll", "helper_rank")] == [
+            w["omega"],
+            w["roll"],
+            w["helper_rank"],
+        ]
+        assert len(r["grid"]) == 2 * 2 and len(r["tied"]) >= 1  # δ × φ
+    # view --study opens the headline (free, the default) count's optimum
+    args = dict(delta=None, a=None, roll=None, study=free, lam=0.0, segment="3", robot2=None)
+    grasp, row = pose_study_grasp(SimpleNamespace(**args), api.load_robot("ur5-pose"))
+    free_at0 = overall[(overall["count"] == "held_free") & (overall["lam"] == 0)]
+    assert row["count"] == "held_free" and row["omega"] == free_at0["omega"].max()
+    assert (grasp.delta, grasp.roll) == (row["delta"], row["roll"])
 
 
 def test_a_bad_collision_table_exits_2_and_writes_nothing(tmp_path):
