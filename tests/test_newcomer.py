@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from coopws.cli.main import build_parser
-from coopws.cli.study_verbs import _query_text
+from coopws.cli.query import _query_text
 from coopws.study.config import parse_study
 from coopws.study.dataset import load_dataset
 from coopws.study.run import precompute, work
@@ -112,6 +112,9 @@ def test_measure_names_its_measures_with_units():
     assert text.startswith("|W1| (W1) = ") and " m^2" in text.splitlines()[0]
 
 
+AXES = ("yaw2", "delta", "a")  # a position study's cells
+
+
 def test_query_text_shows_helper_ties_in_words():
     row = pd.Series(
         {"robot2": "ur10", "helper_rank": 2, "helper_tied": True, "segment": "3", "lam": 1 / 3,
@@ -120,11 +123,11 @@ def test_query_text_shows_helper_ties_in_words():
     cells = pd.DataFrame(
         [{"yaw2": 180.0, "delta": 0.8, "a": 0.5, "omega": 0.1, "omega_se": 0.01, "tied": True}]
     )
-    text = _query_text("ds", row, cells, cells, 2)
+    text = _query_text("ds", row, cells, cells, 2, AXES)
     assert "(helper rank 2 of 2, tied with the best; helper_tied = True)" in text
     assert ": 1 cell: (δ 0.8, a 0.5)" in text and "cell(s)" not in text
     two = pd.concat([cells, cells.assign(a=1.0)])
-    assert ": 2 cells: " in _query_text("ds", row, two, two, 2)
+    assert ": 2 cells: " in _query_text("ds", row, two, two, 2, AXES)
 
 
 @pytest.mark.slow

@@ -120,7 +120,7 @@ def test_the_scan_sees_relative_and_function_level_imports():
     """The scan itself: a cycle through a function-level relative import is found."""
     graph = _imports(type_checking=False)
     assert "coopws.numerics.solve" in graph["coopws.api"]  # from .numerics.solve import ...
-    assert "coopws.viewer.app" in graph["coopws.cli.main"]  # inside a function
+    assert "coopws.viewer.app" in graph["coopws.cli.view_verb"]  # inside a function
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
