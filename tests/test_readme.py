@@ -144,7 +144,10 @@ def _clean_copy(dest: Path) -> Path:
     ).stdout.split(b"\0")
     for name in filter(None, (n.decode() for n in listed)):
         source = ROOT / name
-        if source.is_file():
+        if source.is_symlink():  # coopws/site_templates -> ../site_templates: a link, as git has it
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            (dest / name).symlink_to(source.readlink())
+        elif source.is_file():
             (dest / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, dest / name)
     return dest
