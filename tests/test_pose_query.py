@@ -17,7 +17,7 @@ from coopws.cli.view_verb import pose_study_grasp
 from coopws.study.pose_config import parse_pose_study
 from coopws.study.pose_study import pose_study
 
-from .test_pose_study import TINY
+from .support import TINY_POSE_STUDY as TINY
 
 POSE = ["0.3", "0.2", "0.4", "--quat", "0", "1", "0", "0"]
 

@@ -19,7 +19,7 @@ from coopws.study.run import precompute
 
 from .support import COOPWS, study_toml
 from .support import SMALL as SMALL_STUDY
-from .test_pose_study import TINY
+from .support import TINY_POSE_STUDY as TINY
 
 ROOT = Path(__file__).resolve().parents[1]
 VERBS = ("robots", "solve", "measure", "query")
@@ -62,9 +62,9 @@ def readme_commands() -> list[str]:
     return commands
 
 
-# the README's pose study, as small: its helpers, rolls, segment 3 and λ = 1/3
+# the README's pose study, as small: its helpers, rolls, segment 3, λ = 1/3 and its floor
 POSE = {**TINY, "name": "ur5-pose-failure", "delta": [0.8], "a": [0.5], "segments": ["3"]}
-POSE |= {"samples": 20, "lam": ["1/3"]}
+POSE |= {"samples": 20, "lam": ["1/3"], "collisions": {"floor_z": 0.0}}
 
 
 @pytest.fixture(scope="module")
@@ -144,7 +144,10 @@ def _clean_copy(dest: Path) -> Path:
     ).stdout.split(b"\0")
     for name in filter(None, (n.decode() for n in listed)):
         source = ROOT / name
-        if source.is_file():
+        if source.is_symlink():  # coopws/site_templates -> ../site_templates: a link, as git has it
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            (dest / name).symlink_to(source.readlink())
+        elif source.is_file():
             (dest / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, dest / name)
     return dest

@@ -14,10 +14,15 @@ from pathlib import Path
 from .. import __version__
 from ..errors import InputError, RunFault
 from ..model import units
-from ..model.poses import POSE_COLUMNS, check_poses, quaternion_from_rpy
 from . import robots_verb, view_verb
-from .options import add_min_lever, environment_of, failure_case, warn_short_lever
-from .points import read_points
+from .options import (
+    add_collision_args,
+    add_min_lever,
+    environment_of,
+    failure_case,
+    target_rows,
+    warn_short_lever,
+)
 from .records import (
     beyond_reach,
     collision_note,
@@ -111,60 +116,20 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument(
         "--seed", type=_seed, default=0, help="seed of the random start parameters p*"
     )
-    solve.add_argument(
-        "--collisions",
-        action="store_true",
-        help="check every in-limit configuration against the arm itself: m_free, and per "
+    add_collision_args(
+        solve,
+        "check every in-limit configuration against the arm itself: m_free, and per "
         "configuration collision_free and first_collision; after a failure each (robot 1, robot 2) "
         "pair, both arms and each other less the grasp contact: m_f_free and n_pairs_free",
-    )
-    solve.add_argument(
-        "--floor-z",
-        type=_float("--floor-z"),
-        metavar="Z",
-        help="a floor at height Z metres in the arm's base frame (implies --collisions)",
-    )
-    solve.add_argument(
-        "--obstacle",
-        nargs=7,
-        type=float,  # finite and positive where it matters: checked by the Environment
-        action="append",
-        metavar=("CX", "CY", "CZ", "SX", "SY", "SZ", "YAW"),
-        help="a box obstacle: centre and size in metres, yaw in degrees about z, in robot 1's "
-        "base frame; repeatable (implies --collisions)",
+        _float,
     )
     solve.add_argument("--json", action="store_true", help="print one JSON object per point")
     from .study_verbs import add_study_verbs
 
     add_study_verbs(verbs, _add_failure_args, _float, _seed)
 
-    view = verbs.add_parser(
-        "view",
-        help="live 3D view of the configurations at a point or pose (viser)",
-        description="Serve a live 3D view (viser, on 127.0.0.1) of every configuration at a "
-        "point, pre-failure or, with --delta, --a and --segment, post-failure; "
-        "the GUI moves the point and the grasp and re-solves. A pose arm: at the pose "
-        "X Y Z with --quat or --rpy, after a failure also with --roll. Ctrl-C stops it.",
-    )
-    _add_point_args(view)
-    _add_orientation_args(view)
-    _add_failure_args(view)
-    _add_roll_arg(view)
-    view.add_argument(
-        "--study",
-        type=Path,
-        metavar="DATASET",
-        help="a study dataset directory: its samples as a point cloud coloured by m1; a pose "
-        "study: its optimum's socket placement (δ, a, φ, ψ, segment, helper) at the pose given",
-    )
-    view.add_argument(
-        "--lam",
-        type=_float("--lam"),
-        help="with a pose study's --study: the λ of the optimum shown (default 1/3 when the "
-        "study has it, else its first)",
-    )
-    view.add_argument(
-        "--port", type=int, default=8080, help="port on 127.0.0.1 (default 8080; 0: any free one)"
+    view_verb.add_view_verb(
+        verbs, (_add_point_args, _add_orientation_args, _add_failure_args, _add_roll_arg), _float
     )
 
     site = verbs.add_parser(
@@ -219,32 +184,6 @@ def _add_orientation_args(p):
         help="a pose arm's target orientation: roll, pitch, yaw in degrees about the fixed axes "
         "x, y, z (URDF: R = Rz(Y)·Ry(P)·Rx(R))",
     )
-
-
-def target_rows(args, robot):
-    """The targets of ``coopws solve``/``view``: points (T, dim), or a pose arm's pose rows (T, 7)
-    from the coordinates and --quat / --rpy, or from --points."""
-    from .. import api
-
-    pose = robot.task == "pose"
-    orientation = args.quat if args.quat is not None else args.rpy
-    if not pose and orientation is not None:
-        flag = "--quat" if args.quat is not None else "--rpy"
-        raise InputError(flag, orientation, f"{robot.name} is a position arm: give a point only")
-    if getattr(args, "points", None) is not None:
-        if args.coords or orientation is not None:
-            raise InputError("coords", args.coords, "give either a target or --points, not both")
-        return read_points(args.points, robot.dim, POSE_COLUMNS if pose else None)
-    if not pose:
-        return api.check_points(robot, [args.coords])
-    if len(args.coords) != 3:
-        raise InputError("coords", args.coords, f"{robot.name} needs X Y Z and --quat or --rpy")
-    if orientation is None:
-        raise InputError(
-            "--quat", None, f"{robot.name} is a pose arm: give the orientation (--quat or --rpy)"
-        )
-    quat = args.quat if args.quat is not None else quaternion_from_rpy(*args.rpy).tolist()
-    return check_poses([list(args.coords) + list(quat)], "--quat" if args.quat else "--rpy")
 
 
 def _add_roll_arg(p):

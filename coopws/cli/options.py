@@ -6,6 +6,8 @@ from dataclasses import replace
 
 from ..errors import InputError
 from ..model import units
+from ..model.poses import POSE_COLUMNS, check_poses, quaternion_from_rpy
+from .points import read_points
 
 
 def failure_case(args, robot1=None):
@@ -59,6 +61,53 @@ def add_min_lever(p, number) -> None:
     )
 
 
+def target_rows(args, robot):
+    """The targets of ``coopws solve``/``view``: points (T, dim), or a pose arm's pose rows (T, 7)
+    from the coordinates and --quat / --rpy, or from --points."""
+    from .. import api
+
+    pose = robot.task == "pose"
+    orientation = args.quat if args.quat is not None else args.rpy
+    if not pose and orientation is not None:
+        flag = "--quat" if args.quat is not None else "--rpy"
+        raise InputError(flag, orientation, f"{robot.name} is a position arm: give a point only")
+    if getattr(args, "points", None) is not None:
+        if args.coords or orientation is not None:
+            raise InputError("coords", args.coords, "give either a target or --points, not both")
+        return read_points(args.points, robot.dim, POSE_COLUMNS if pose else None)
+    if not pose:
+        return api.check_points(robot, [args.coords])
+    if len(args.coords) != 3:
+        raise InputError("coords", args.coords, f"{robot.name} needs X Y Z and --quat or --rpy")
+    if orientation is None:
+        raise InputError(
+            "--quat", None, f"{robot.name} is a pose arm: give the orientation (--quat or --rpy)"
+        )
+    quat = args.quat if args.quat is not None else quaternion_from_rpy(*args.rpy).tolist()
+    return check_poses([list(args.coords) + list(quat)], "--quat" if args.quat else "--rpy")
+
+
+def add_collision_args(p, what: str, number) -> None:
+    """--collisions (its help ``what``), --floor-z and --obstacle of ``solve`` and ``view``
+    (``number(name)``: an argparse type)."""
+    p.add_argument("--collisions", action="store_true", help=what)
+    p.add_argument(
+        "--floor-z",
+        type=number("--floor-z"),
+        metavar="Z",
+        help="a floor at height Z metres in the arm's base frame (implies --collisions)",
+    )
+    p.add_argument(
+        "--obstacle",
+        nargs=7,
+        type=float,  # finite and positive where it matters: checked by the Environment
+        action="append",
+        metavar=("CX", "CY", "CZ", "SX", "SY", "SZ", "YAW"),
+        help="a box obstacle: centre and size in metres, yaw in degrees about z, in robot 1's "
+        "base frame; repeatable (implies --collisions)",
+    )
+
+
 def warn_short_lever(robot1, grasp, min_lever: float) -> None:
     """One warning line on stderr when ``grasp`` leaves robot 1 less than ``min_lever`` of lever
     arm; the answer still comes (the counts hold, a study would mark the cell infeasible)."""
@@ -87,3 +136,11 @@ def environment_of(args):
         "--floor-z",
         "--obstacle",
     )
+
+
+def checked_environment(args):
+    """The Environment of --floor-z and --obstacle when --collisions, a floor or a box asks for the
+    checks; None when nothing does."""
+    environment = environment_of(args)
+    asked = getattr(args, "collisions", False) or environment.floor_z is not None
+    return environment if asked or environment.boxes else None

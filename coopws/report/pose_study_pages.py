@@ -21,7 +21,17 @@ from ..model.robots import robot_from_dict
 from ..study.dataset import Dataset, load_any_dataset
 from ..study.pose_config import KIND
 from . import figures as F
-from .omega_pages import default_lam, fmt, helpers_page, lam_label, omega_page, optimum_cells
+from .collision_pages import collisions_page, has_collisions
+from .omega_pages import (
+    COUNT_SYMBOLS,
+    default_lam,
+    fmt,
+    headline,
+    helpers_page,
+    lam_label,
+    omega_page,
+    optimum_cells,
+)
 from .records import Link, Page, Prose, Section, slug
 
 
@@ -89,13 +99,16 @@ def load_pose_study(path: Path) -> PoseStudy:
 
 
 def pose_pages(b, ps: PoseStudy) -> list[Page]:
-    """The measures page, then per roll the Ω page and (helpers compared) the helpers page."""
+    """The measures page, then per roll the Ω page, (helpers compared) the helpers page and (with
+    [collisions]) the page with and without collisions."""
     pages = [measures_page(b, ps)]
     for roll in ps.rolls:
         view = ps.at_roll(roll)
         if view.compares_helpers:
             pages.append(helpers_page(b, view))
         pages.append(omega_page(b, view))
+        if has_collisions(view):
+            pages.append(collisions_page(b, view))
     return pages
 
 
@@ -107,6 +120,8 @@ def nav_links(ps: PoseStudy) -> list[Link]:
         if len(ps.meta["config"]["robot2"]) > 1:
             links.append(Link(f"{name}-helpers.html", f"{ps.name}: helpers, φ = {roll:g}°"))
         links.append(Link(f"{name}-omega.html", f"{ps.name}: Ω_λ, φ = {roll:g}°"))
+        if "collisions" in ps.meta:
+            links.append(Link(f"{name}-collisions.html", f"{ps.name}: collisions, φ = {roll:g}°"))
     return links
 
 
@@ -117,7 +132,10 @@ def w1_rows(ps: PoseStudy) -> tuple[list, pd.DataFrame]:
     for column, what in (
         ("m1", "m: every in-limit joint-angle representative"),
         ("postures1", "postures: one per configuration modulo 2π"),
+        ("m1_free", "m_free: the collision-free ones of m"),
     ):
+        if column not in samples:  # a study without [collisions]
+            continue
         value, se = estimate(samples[column].to_numpy(np.int64), volume)
         rows.append([what, fmt(float(value), float(se))])
         data.append({"count": column, "W1_m3": float(value), "W1_se_m3": float(se)})
@@ -193,36 +211,41 @@ def measures_page(b, ps: PoseStudy) -> Page:
 
 
 def _overall_section(b, ps: PoseStudy) -> Section:
-    """Per segment the helpers ranked by their optimum of Ω_λ (m_f) over (ψ, δ, a, φ), at every λ,
-    with the cells and helpers tied with it."""
+    """Per segment the helpers ranked by their optimum of Ω_λ (m_f, and with [collisions] m_f_free,
+    the headline's first) over (ψ, δ, a, φ), at every λ, with the cells and helpers tied with it."""
     opt = ps.tables["optimum_overall"]
-    held = opt[opt["count"] == "held"].sort_values(["segment", "lam", "helper_rank"], kind="stable")
-    rows = [
-        [
-            r["segment"],
-            lam_label(r["lam"]),
-            r["robot2"],
-            f"{r['helper_rank']}"
-            + (" (tied with the best)" if r["helper_tied"] and r["helper_rank"] > 1 else ""),
-            *optimum_cells(r, ("yaw2", "delta", "a", "roll")),
-        ]
-        for _, r in held.iterrows()
-    ]
+    counts = [c for c in ("held", "held_free") if c in set(opt["count"])]
+    counts.sort(key=lambda c: c.endswith("_free") != (headline(ps) == "free"))
     header = ["segment", "λ", "robot 2", "rank", "ψ* (°)", "δ* (m)", "a*", "φ* (°)"]
-    return Section(
-        "The best socket over (ψ, δ, a, φ)",
-        [
+    tables = []
+    for k, count in enumerate(counts):
+        held = opt[opt["count"] == count].sort_values(
+            ["segment", "lam", "helper_rank"], kind="stable"
+        )
+        rows = [
+            [
+                r["segment"],
+                lam_label(r["lam"]),
+                r["robot2"],
+                f"{r['helper_rank']}"
+                + (" (tied with the best)" if r["helper_tied"] and r["helper_rank"] > 1 else ""),
+                *optimum_cells(r, ("yaw2", "delta", "a", "roll")),
+            ]
+            for _, r in held.iterrows()
+        ]
+        tables.append(
             b.table(
-                header + ["Ω* (m_f) ± SE, m³", "cells tied"],
+                header + [f"Ω* ({COUNT_SYMBOLS[count]}) ± SE, m³", "cells tied"],
                 rows,
                 caption="Each helper's optimum of Ω_λ over every cell and socket roll, ranked per "
                 "segment and λ on the same samples; cells tied: within 2 SE of the optimum "
                 "(paired), the optimum included. The per-φ maps are the Ω pages'.",
-                fid=f"{ps.name}-pose-optimum-overall",
+                # the whole table, every count, for download once
+                fid=f"{ps.name}-pose-optimum-overall" if k == 0 else None,
                 data=opt,
             )
-        ],
-    )
+        )
+    return Section("The best socket over (ψ, δ, a, φ)", tables)
 
 
 def _wf_section(b, ps: PoseStudy) -> Section:
@@ -269,13 +292,15 @@ def _wf_section(b, ps: PoseStudy) -> Section:
 
 def pose_overview_section(b) -> Section:
     """The overview's table of the site's pose studies: |W1| and the best Ω_λ at λ = 1/3 (or the
-    first λ) over (ψ, δ, a, φ) per study and helper, counting held configurations."""
+    first λ) over (ψ, δ, a, φ) per study and helper, counting held configurations (the
+    collision-free ones where the study headlines them)."""
     rows = []
     for ps in b.poses:
         w1 = w1_rows(ps)[0][0][1]
         opt = ps.tables["optimum_overall"]
         lam = default_lam(sorted(set(float(v) for v in opt["lam"])))
-        best = opt[(opt["count"] == "held") & np.isclose(opt["lam"], lam)]
+        count = "held_free" if headline(ps) == "free" else "held"
+        best = opt[(opt["count"] == count) & np.isclose(opt["lam"], lam)]
         best = best.loc[best.groupby("robot2", sort=False)["omega"].idxmax()]
         for _, r in best.iterrows():
             rows.append(
@@ -288,6 +313,7 @@ def pose_overview_section(b) -> Section:
                     r["segment"],
                     f"{r['delta']:.4g}",
                     f"{r['a']:.4g}",
+                    COUNT_SYMBOLS[count],
                     fmt(r["omega"], r["omega_se"]),
                 ]
             )
@@ -296,7 +322,7 @@ def pose_overview_section(b) -> Section:
         "Pose fault-tolerance studies",
         [
             b.table(
-                header + ["Ω* (m_f) ± SE, m³"],
+                header + ["count", "Ω* ± SE, m³"],
                 rows,
                 caption="Per helper, the failure case (segment) whose optimum Ω_λ over (ψ, δ, a, "
                 "φ) is largest, and its socket roll φ*; poses uniform in robot 1's box × SO(3)",
