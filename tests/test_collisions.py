@@ -178,3 +178,41 @@ def test_the_verdicts_agree_with_python_fcl_on_random_configurations():
     assert 0.2 < free < 0.8  # both kinds are common: the comparison tests something
     assert share >= 0.999, gaps
     assert all(g <= CONTACT_TOL for g in gaps), gaps
+
+
+@pytest.mark.parametrize(
+    "edit, value",
+    [
+        (lambda srdf: srdf.replace('link1="forearm_link"', 'link1="fore_arm"', 1), "fore_arm"),
+        (lambda srdf: srdf.replace("</robot>", ""), "does not parse"),
+    ],
+)
+def test_an_srdf_naming_a_link_the_urdf_lacks_is_refused(tmp_path, edit, value):
+    """The UR5's own description package, its SRDF edited: a disabled pair naming no link of the
+    URDF (a typo would leave that pair unchecked), or an SRDF that does not parse."""
+    original = urdf_file(UR5.visual, "ur5").parent.parent
+    package = tmp_path / "example-robot-data" / "robots" / original.name
+    (package / "urdf").mkdir(parents=True)
+    (package / "srdf").mkdir()
+    (package / "meshes").symlink_to(original / "meshes")
+    (package / "urdf" / "ur5_robot.urdf").write_text(
+        (original / "urdf" / "ur5_robot.urdf").read_text()
+    )
+    srdf = (original / "srdf" / "ur5.srdf").read_text()
+    assert 'link1="forearm_link"' in srdf
+    (package / "srdf" / "ur5.srdf").write_text(edit(srdf))
+    text = (
+        'name = "ur5-typo"\nconvention = "standard"\n'
+        + "".join(
+            f"[[joints]]\nalpha_deg = {a}\na = {l}\nd = {d}\nmin_deg = -360.0\nmax_deg = 360.0\n"
+            for a, l, d in ((90.0, 0.0, 0.089159), (0.0, -0.425, 0.0), (0.0, -0.39225, 0.0))
+        )
+        + f'[visual]\nurdf = "{package / "urdf" / "ur5_robot.urdf"}"\n'
+        + 'joints = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]\n'
+        + "base_rpy_deg = [0.0, 0.0, 180.0]\n"
+    )
+    (tmp_path / "typo.toml").write_text(text)
+    proc = run("solve", tmp_path / "typo.toml", 0.4, 0.2, 0.3, "--floor-z", 0.0, check=False)
+    assert proc.returncode == 2 and proc.stdout == "", proc.stderr
+    assert "srdf" in proc.stderr and value in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

@@ -347,7 +347,7 @@ def _arm(robot: Robot) -> _Arm:
         q0,
         offsets,
         root,
-        _disabled_pairs(srdf),
+        _disabled_pairs(srdf, model),
     )
     _check_axes(arm)
     return arm
@@ -495,13 +495,25 @@ def _check_axes(out: _Arm) -> None:
                 )
 
 
-def _disabled_pairs(srdf: Path | None) -> frozenset:
-    """The link pairs an SRDF's ``disable_collisions`` entries name."""
+def _disabled_pairs(srdf: Path | None, model) -> frozenset:
+    """The link pairs an SRDF's ``disable_collisions`` entries name; InputError where the SRDF does
+    not parse or names a link the URDF (Pinocchio ``model``) lacks: a pair never checked would
+    otherwise hide a typo."""
     if srdf is None:
         return frozenset()
     import xml.etree.ElementTree as ET
 
-    root = ET.parse(srdf).getroot()
-    return frozenset(
-        frozenset((e.get("link1"), e.get("link2"))) for e in root.iter("disable_collisions")
-    )
+    try:
+        root = ET.parse(srdf).getroot()
+    except ET.ParseError as exc:
+        raise InputError("srdf", str(srdf), f"does not parse ({exc})") from None
+    links = {frame.name for frame in model.frames}
+    pairs = []
+    for entry in root.iter("disable_collisions"):
+        pair = (entry.get("link1"), entry.get("link2"))
+        for name in pair:
+            if name not in links:
+                where = f"srdf {srdf.name}: disable_collisions"
+                raise InputError(where, name, "is not a link of the URDF")
+        pairs.append(frozenset(pair))
+    return frozenset(pairs)
