@@ -478,12 +478,14 @@ def _dot(row, col):
     return total
 
 
+# sympy's is_Number is structural: its is_zero / is_number ask the assumptions system, which was
+# most of building an arm's system (a new arm's first answer)
 def _is_zero(v):
-    return isinstance(v, (int, float)) and v == 0 or getattr(v, "is_zero", False) is True
+    return isinstance(v, (int, float)) and v == 0 or (getattr(v, "is_Number", False) and v == 0)
 
 
 def _is_one(v):
-    return isinstance(v, (int, float)) and v == 1 or (getattr(v, "is_number", False) and v == 1)
+    return isinstance(v, (int, float)) and v == 1 or (getattr(v, "is_Number", False) and v == 1)
 
 
 def _rotation(axis: Vec3, c, s):
