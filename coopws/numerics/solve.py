@@ -2,8 +2,9 @@
 
 ``Solver(system).solve(params)`` returns every endpoint with its return code. Two paths of a
 target that land on the same point are marked DUPLICATE (a path jumped). Targets with any
-failed path are re-solved once from a second random start p** with tighter tolerances;
-what still fails is counted in the result, never dropped.
+failed path are re-solved from other random starts with tighter tolerances; a path that then
+still stalls at the very end is given the singular endgame (``endgame``); what still fails is
+counted in the result, never dropped.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numba
 import numpy as np
 
 from ..files import cache_dir
+from .endgame import singular_endgame
 from .kernels import kernel_path, kernels_for
 from .start import StartSolution, compiled_aside, generic_params, start_path, start_solution
 from .systems import PolynomialSystem
@@ -200,7 +202,7 @@ class Solver:
         """Track the start solutions to each row of ``params`` (T, len(system.params)), real or
         complex; with ``retry``, targets with a failed path are solved again from a new random
         start with tighter tolerances (up to ``RETRY_ROUNDS`` times, each tighter) and the better
-        result kept."""
+        result kept; paths still stalled at t = 1 go through the singular endgame."""
         params = np.asarray(params, dtype=np.complex128).reshape(-1, len(self.system.params))
         x, codes, info = self._track(self.start.p_star, self.start.solutions, params, self.options)
         retried = np.zeros(codes.shape[0], dtype=bool)
@@ -216,6 +218,8 @@ class Solver:
             take = bad[better]
             x[take], codes[take], info[take] = x2[better], codes2[better], info2[better]
             retried[bad] = True
+        if retried.any():
+            x, codes = singular_endgame(self.system, x, codes, info[..., 2], params, self.options)
         return SolveResult(
             x, codes, info[..., 3], info[..., 4], info[..., 1].astype(np.int64), retried
         )
