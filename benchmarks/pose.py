@@ -90,7 +90,12 @@ def post_failure_cost(figures: dict, count: int = 2000, closed_form: int = 200) 
     m_f, n_pairs = composed_counts(ur5, ur5, solutions_batch(ur5, T), ("3", 0.5, 0.0, 180.0), DELTA)
     batch = time.perf_counter() - began
     agree = sum((int(res.m_f[t]), int(res.n_pairs[t])) == c for t, c in enumerate(counts))
+    coupled_seconds, same = coupled_cost(poses[:closed_form], grasp, res)
     key = "ur5-pose + ur5-pose after a failure (segment 3, a 0.5, δ 0.8), µs/pose"
+    figures[f"{key}, the coupled system (64 paths of 24 unknowns), 1 thread"] = (
+        1e6 * coupled_seconds / closed_form
+    )
+    figures[f"{key}, coupled (m_f, n_pairs) = decomposed"] = f"{same} of {closed_form}"
     figures[f"{key}, 1 thread"] = 1e6 * seconds / count
     figures[f"{key}, of which robot 1's pose IK"] = 1e6 * ik1 / count
     figures[f"{key}, paths per pose"] = res.counts.paths / count
@@ -100,6 +105,23 @@ def post_failure_cost(figures: dict, count: int = 2000, closed_form: int = 200) 
         f"{int((res.m_f > 0).sum())} of {count}; {agree} of {closed_form}; "
         f"{int(((res.m_f == m_f) & (res.n_pairs == n_pairs)).sum())} of {count}"
     )
+
+
+def coupled_cost(poses, grasp, decomposed) -> tuple[float, int]:
+    """Seconds of ``solve_pose_failure(method="coupled")`` at ``poses`` on one thread (its kernels
+    and start ready first), and at how many its counts equal the ``decomposed`` result's."""
+    api.solve_pose_failure("ur5-pose", poses[:2], grasp, method="coupled")
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        began = time.perf_counter()
+        res = api.solve_pose_failure("ur5-pose", poses, grasp, method="coupled")
+        seconds = time.perf_counter() - began
+    finally:
+        numba.set_num_threads(threads)
+    n = len(poses)
+    same = (res.m_f == decomposed.m_f[:n]) & (res.n_pairs == decomposed.n_pairs[:n])
+    return seconds, int(same.sum())
 
 
 def first_use(figures: dict) -> None:

@@ -32,12 +32,14 @@ from .model.collision import Box, Environment, NoCollisionModel, collision_model
 from .model.poses import check_poses, poses_from
 from .model.robot_files import load_robot
 from .model.robots import Robot
+from .model.socket import socket_frames
 from .numerics.solve import SolveResult, solver_for
-from .numerics.systems import coupled_system, ik_system, pose_system
+from .numerics.systems import coupled_pose_system, coupled_system, ik_system, pose_system
 
 __all__ = [
     "load_robot",
     "ik_system",
+    "coupled_pose_system",
     "coupled_system",
     "solver_for",
     "solve_points",
@@ -283,21 +285,37 @@ def solve_pose_failure(
     collisions: bool = False,
     floor_z: float | None = None,
     obstacles=(),
+    method: str = "decomposed",
 ) -> PostFailure:
     """m_f and n_pairs of a pose arm at pose rows (T, 7) (``solve_poses``) for ``grasp`` (with its
-    socket roll ``roll_deg``; robot 2 a pose arm, default robot 1's model), by decomposition:
+    socket roll ``roll_deg``; robot 2 a pose arm, default robot 1's model). ``decomposed``:
     robot 1's pose IK, the socket frame of each of its solutions, robot 2's pose IK at every mated
-    socket frame in one batch. The pairs carry their socket frames. ``solve_all_real``: robot 2
-    is solved at every real robot-1 solution, not only the in-limit ones. ``collisions``,
-    ``floor_z`` and ``obstacles`` as for ``solve_post_failure`` (the grasp contact: the socket,
-    ``pair_collision_free``)."""
+    socket frame in one batch; ``coupled``: the coupled system of both arms
+    (``coupled_pose_system``). The pairs carry their socket frames. ``solve_all_real``: robot 2
+    is solved at every real robot-1 solution, not only the in-limit ones (decomposed).
+    ``collisions``, ``floor_z`` and ``obstacles`` as for ``solve_post_failure`` (the grasp
+    contact: the socket, ``pair_collision_free``; decomposed method only)."""
     robot1 = pose_arm(robot1)
     robot2 = grasp.robot2 if grasp.robot2 is not None else robot1
-    grasp.check(robot1)
+    segment = grasp.check(robot1)
+    if method not in ("decomposed", "coupled"):
+        raise InputError("method", method, "must be 'decomposed' or 'coupled'")
     environment = _environment(collisions, floor_z, obstacles)
     if environment is not None:
-        _pair_model_first(robot1, robot2, grasp, environment, "decomposed")
+        _pair_model_first(robot1, robot2, grasp, environment, method)
     sol1 = solve_poses(robot1, poses, seed=seed)
+    if method == "coupled":
+        system = coupled_pose_system(robot1, segment.label, robot2, grasp.yaw2_deg, grasp.roll)
+        rows = sol1.poses
+        params = np.hstack([rows, np.tile([grasp.delta, grasp.a], (len(rows), 1))])
+        result = solver_for(system, seed).solve(params)
+        counts = coupled(
+            robot1, robot2, result, holds_nothing=robot1.holds_nothing(segment, grasp.a)
+        )
+        counts.sockets = socket_frames(
+            robot1, segment, grasp.a, grasp.roll, robot1.body_frames(counts.q1)
+        )
+        return PostFailure(method, robot1, robot2, grasp, sol1.counts, counts)
     mask = sol1.counts.real if solve_all_real else None
     solver2 = solver_for(pose_system(robot2), seed)
     counts = pose_decomposed(robot1, sol1.counts, grasp, solver2, robot2, mask)

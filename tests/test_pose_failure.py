@@ -263,7 +263,7 @@ def test_the_cli_lists_pairs_sockets_and_mating_residuals(tmp_path):
     [
         ("ur5-pose", ["--roll", "nan"], "--roll"),
         ("ur5-pose", ["--robot2", "ur5"], "--robot2"),
-        ("ur5-pose", ["--method", "coupled"], "--method"),
+        ("ur5-pose", ["--method", "coupled", "--floor-z", "0"], "--method"),
         ("ur5-pose", ["--segment", "7"], "--segment"),
         ("puma3", ["--roll", "10"], "--roll"),
     ],

@@ -63,11 +63,22 @@ def _solve_pose_failure(args, robot, poses, grasp, obstacles) -> None:
     with collisions asked for, its verdict."""
     from .. import api
 
-    if args.method != "decomposed":
-        raise InputError("--method", args.method, "a pose arm's failure is solved by decomposition")
-    res = api.solve_pose_failure(
-        robot, poses, grasp, args.seed, True, args.collisions, args.floor_z, obstacles
-    )
+    try:
+        res = api.solve_pose_failure(
+            robot,
+            poses,
+            grasp,
+            args.seed,
+            args.method == "decomposed",
+            args.collisions,
+            args.floor_z,
+            obstacles,
+            args.method,
+        )
+    except InputError as exc:
+        if exc.where != "method":
+            raise
+        raise InputError("--method", exc.value, exc.problem) from None
     records.collision_note(res, "m_f_free, n_pairs_free")
     for t, pose in enumerate(poses):
         record = {

@@ -373,6 +373,7 @@ class CoupledCounts:
     weight1: np.ndarray  # (T, S)
     weight2: np.ndarray  # (T, S)
     max_imag: np.ndarray  # (T, S) raw, to recount with another threshold
+    sockets: np.ndarray | None = None  # (T, S, 4, 4) a pose arm's socket frames in the world
 
 
 def coupled(

@@ -2,11 +2,12 @@
 
 ``api.solve_post_failure`` returns a ``PostFailure`` whether the decomposed method (robot-1 IK, then
 robot-2 IK at each grasp point) or the coupled system found it, and so does
-``api.solve_pose_failure`` (pose arms, decomposed: robot 2 at each socket frame); the CLI, the API
-and the viewer only present it. Per target t: ``m_f``, ``n_pairs`` (README, Conventions: "The two
-counts"), robot 1's configurations at Q each marked held or not (``robot1(t)``), and every real
-(robot 1, robot 2) configuration pair with its grasp point (``pairs(t)``; a pose arm's with its
-socket frame too; ``posture_pairs(t)``: each pair once modulo 2π).
+``api.solve_pose_failure`` (pose arms: robot 2 at each socket frame, or the coupled pose system);
+the CLI, the API and the viewer only present it. Per target t: ``m_f``, ``n_pairs`` (README,
+Conventions: "The two counts"), robot 1's configurations at Q each marked held or not
+(``robot1(t)``), and every real (robot 1, robot 2) configuration pair with its grasp point
+(``pairs(t)``; a pose arm's with its socket frame too; ``posture_pairs(t)``: each pair once
+modulo 2π).
 """
 
 from __future__ import annotations
@@ -155,8 +156,21 @@ class PostFailure:
 
     def posture_pairs(self, t: int) -> list[PosturePair]:
         """Every real (robot 1, robot 2) solution pair at target t, once modulo 2π (decomposed
-        method): Σ w1·w2 over the pairs with w1·w2 > 0 is ``n_pairs`` (where the grasp holds)."""
+        method, or every real endpoint of the coupled system): Σ w1·w2 over the pairs with
+        w1·w2 > 0 is ``n_pairs`` (where the grasp holds)."""
         c = self.counts
+        if self.method == "coupled":
+            return [
+                PosturePair(
+                    c.q1[t, s],
+                    int(c.weight1[t, s]),
+                    c.q2[t, s],
+                    int(c.weight2[t, s]),
+                    None if c.sockets is None else c.sockets[t, s],
+                    float(c.max_imag[t, s]),
+                )
+                for s in np.flatnonzero(c.real[t])
+            ]
         out = []
         for s in np.flatnonzero(c.ik1.real[t] & c.solved[t]):
             r = c.ik2_row[t, s]

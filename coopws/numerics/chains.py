@@ -64,10 +64,16 @@ def pose_witness(chain: tuple[np.ndarray, ...], rng: np.random.Generator):
         turn = np.eye(4, dtype=complex)
         turn[:2, :2] = [[c[k], -s[k]], [s[k], c[k]]]
         frame = frame @ turn @ np.asarray(chain[k + 1])
+    return pose_row(frame, rng), np.column_stack([c, s]).ravel()
+
+
+def pose_row(frame: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(7,) complex: the position and a quaternion of a complex frame [R | p] (3 or 4 rows), the
+    quaternion at a random complex scale."""
     R = frame[:3, :3]
     w = np.sqrt(1.0 + np.trace(R)) / 2.0  # a complex rotation has complex quaternions too
     quat = np.array([4 * w * w, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (4 * w)
     # the equations ignore the quaternion's scale: a unit norm and a random phase, as the targets'
     # unit quaternions (a small or a large |q*| lengthens the paths: up to twice the steps)
     scale = np.exp(2j * np.pi * rng.random()) / np.linalg.norm(quat)
-    return np.concatenate([frame[:3, 3], scale * quat]), np.column_stack([c, s]).ravel()
+    return np.concatenate([frame[:3, 3], scale * quat])

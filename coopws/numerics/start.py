@@ -33,7 +33,12 @@ if TYPE_CHECKING:
 
 # the code a start solve runs (besides the system itself, in its digest): a change there is a new
 # solve
-START_MODULES = ("numerics.start", "numerics.chains", "numerics.coupled_witness")  # and imports
+START_MODULES = (
+    "numerics.start",
+    "numerics.chains",
+    "numerics.coupled_witness",
+    "numerics.coupled_pose",
+)  # and imports
 # Most total-degree paths end at singular points at infinity: stop them early (AT_INFINITY,
 # MIN_STEP at 1e-9); a lost finite solution would be found again by the monodromy loops.
 TOTAL_DEGREE_OPTIONS = TrackerOptions(
@@ -299,6 +304,10 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
         )
         expected = math.prod(start_solution(f, seed).count for f in system.factors)
         if system.factors and solutions.shape[0] < expected:  # the loops stopped short
+            if kernels_for(system).total_degree is None:  # a written system has no such run
+                raise RuntimeError(
+                    f"{system.name}: {solutions.shape[0]} start solutions of {expected}"
+                )
             found, total_degree_stats = solve_total_degree(system, p_star, rng)
             merged = np.vstack([solutions, found])
             solutions = merged[distinct(merged)]

@@ -23,6 +23,7 @@ from ..errors import InputError
 from ..model.placement import placed
 from ..model.robots import Robot
 from .chains import pose_witness, reaches_target
+from .coupled_pose import base_inverse, coupled_pose_witness, mated_local, reaches_both
 from .coupled_witness import coupled_witness
 
 COORDS = ("x", "y", "z")
@@ -253,15 +254,16 @@ class _Symbols:
     literal (so arms with right angles where others have general twists get programs of their
     own); ``pairs`` holds (name, value)."""
 
-    def __init__(self):
+    def __init__(self, first: int = 0):
         self.pairs: list[tuple[str, float]] = []
+        self.first = first
 
     def entry(self, v: float, tol: float, rotation: bool):
         if abs(v) <= tol:
             return 0
         if rotation and abs(abs(v) - 1.0) <= ZERO_ENTRY:  # right angles: no product
             return sp.Integer(1 if v > 0 else -1)
-        self.pairs.append((f"k_{len(self.pairs)}", float(v)))
+        self.pairs.append((f"k_{self.first + len(self.pairs)}", float(v)))
         return sp.Symbol(self.pairs[-1][0], real=True)
 
     def transform(self, m: np.ndarray):
@@ -284,11 +286,11 @@ def _inverse(rows, m: np.ndarray, symbols: _Symbols):
     return out + [[0, 0, 0, 1]]
 
 
-def split_chain(robot: Robot, c, s):
+def split_chain(robot: Robot, c, s, first: int = 0):
     """A = M_0·Rz_1·M_1·Rz_2·M_2·Rz_3 and B⁻¹ = (M_3·Rz_4·M_4·Rz_5·M_5·Rz_6·M_6)⁻¹ (``z_chain``) as
     nested lists of degree 3 in the (c, s) symbols, with the (name, value) pairs of the arm's
-    numbers: the tool frame A·B equals the target T where A = T·B⁻¹."""
-    symbols = _Symbols()
+    numbers (k_first, k_first+1, ...): the tool frame A·B equals the target T where A = T·B⁻¹."""
+    symbols = _Symbols(first)
     chain = robot.z_chain()
     ms = [symbols.transform(m) for m in chain]
     A = _matmul(ms[0], _rz(c[0], s[0]))
@@ -299,6 +301,17 @@ def split_chain(robot: Robot, c, s):
         turn_back = _rz(c[k], -s[k])
         B_inv = _matmul(_matmul(B_inv, turn_back), _inverse(ms[k], chain[k], symbols))
     return A, B_inv, tuple(symbols.pairs)
+
+
+def _frame_residuals(A, rhs, n=1):
+    """n·A − rhs (3x4 nested lists) in position (3) and its rotation entries'
+    ``ORIENTATION_COMBINATIONS`` (3)."""
+    entries = [[n * A[i][j] - rhs[i][j] for j in range(4)] for i in range(3)]
+    orientation = [
+        sum(sp.nsimplify(w) * entries[i][j] for (i, j), w in row)
+        for row in ORIENTATION_COMBINATIONS
+    ]
+    return [entries[i][3] for i in range(3)] + orientation
 
 
 def pose_residuals(A, B_inv, target, quat):
@@ -313,12 +326,7 @@ def pose_residuals(A, B_inv, target, quat):
         for i in range(3)
     ]
     position = [n * (A[i][3] - target[i]) - rhs[i][3] for i in range(3)]
-    entries = [[n * A[i][j] - rhs[i][j] for j in range(3)] for i in range(3)]
-    orientation = [
-        sum(sp.nsimplify(w) * entries[i][j] for (i, j), w in row)
-        for row in ORIENTATION_COMBINATIONS
-    ]
-    return position + orientation
+    return position + _frame_residuals(A, rhs, n)[3:]
 
 
 def _check_pose_arm(robot: Robot):
@@ -354,4 +362,60 @@ def pose_system(robot: Robot) -> PolynomialSystem:
         coefficients,
         partial(pose_witness, chain),
         partial(reaches_target, chain),
+    )
+
+
+@cache
+def coupled_pose_system(
+    robot1: Robot, segment_label: str, robot2: Robot, yaw2_deg: float, roll_deg: float
+) -> PolynomialSystem:
+    """The coupled post-failure system of two pose arms: robot 1's tool at the target pose (as in
+    ``pose_system``) and robot 2's tool frame, its base at Tx(δ)·Rz(ψ), on robot 1's socket at P(a)
+    on ``segment_label`` rolled by φ = ``roll_deg``, mated by Rx(180°) (``model.socket``): six
+    equations each, then c² + s² = 1 for all twelve joints. Unknowns: robot 1's (c, s) pairs,
+    then robot 2's; parameters the target (x, y, z, qw, qx, qy, qz), δ and a. Both chains' numbers
+    are coefficients; the socket's and ψ's are written in, so every failure case is a program of
+    its own. Its start grows from a witness (``coupled_pose.coupled_pose_witness``); generically
+    robot 1's pose solutions times robot 2's (``factors``)."""
+    _check_pose_arm(robot1)
+    _check_pose_arm(robot2)
+    segment = robot1.segment(segment_label)
+    c1, s1 = _cs_symbols(1, 6)
+    c2, s2 = _cs_symbols(7, 6)
+    target = sp.symbols("x y z", seq=True)
+    quat = sp.symbols(" ".join(QUATERNION), seq=True)
+    delta, a = sp.symbols("delta a")
+    A1, B1_inv, coefficients1 = split_chain(robot1, c1, s1)
+    A2, B2_inv, coefficients2 = split_chain(robot2, c2, s2, first=len(coefficients1))
+    body = robot1.frames_cs(c1, s1)[0][segment.body - 1]
+    local, chord = mated_local(robot1, segment, roll_deg)
+    mated = [[float(v) for v in row] for row in local]
+    for i in range(3):
+        mated[i][3] = mated[i][3] + a * float(chord[i]) if chord[i] else mated[i][3]
+    socket = _matmul(body, mated)
+    inverse = base_inverse(delta, yaw2_deg)
+    goal = [
+        [
+            sum(inverse[i][k] * socket[k][j] for k in range(3) if inverse[i][k] != 0)
+            for j in range(4)
+        ]
+        for i in range(3)
+    ]
+    for i in range(3):
+        goal[i][3] += inverse[i][3]
+    rhs = [
+        [sum(goal[i][k] * B2_inv[k][j] for k in range(4) if B2_inv[k][j] != 0) for j in range(4)]
+        for i in range(3)
+    ]
+    equations = pose_residuals(A1, B1_inv, target, quat) + _frame_residuals(A2, rhs)
+    equations += [sj**2 + cj**2 - 1 for cj, sj in zip(c1 + c2, s1 + s2)]
+    return PolynomialSystem(
+        f"coupled-pose:{robot1.name}:{segment.label}:{robot2.name}:yaw{yaw2_deg:g}:roll{roll_deg:g}",
+        tuple(equations),
+        _interleave(c1, s1) + _interleave(c2, s2),
+        tuple(target) + tuple(quat) + (delta, a),
+        coefficients1 + coefficients2,
+        partial(coupled_pose_witness, robot1, segment, robot2, roll_deg, yaw2_deg),
+        partial(reaches_both, robot1, segment, robot2, roll_deg, yaw2_deg),
+        (pose_system(robot1), pose_system(robot2)),
     )
