@@ -84,7 +84,7 @@ class Printer(PythonCodePrinter):
 def body_lines(names, exprs, real: frozenset = frozenset()):
     """CSE over all outputs at once: source lines assigning local ``names``; the names of outputs
     that are identically zero are returned apart (no line is written for them)."""
-    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("w"), optimizations="basic")
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("w"))
     for sym, val in replacements:  # a subexpression of real values alone is real
         if not val.has(sp.I) and all(str(s) in real for s in val.free_symbols):
             real = real | {str(sym)}
