@@ -19,18 +19,19 @@ from pathlib import Path
 
 from coopws import api
 from coopws.numerics.codegen import kernel_source
-from coopws.numerics.systems import coupled_pose_system, pose_system
+from coopws.numerics.coupled_pose import coupled_pose_system
+from coopws.numerics.systems import pose_system
 
 ROOT = Path(__file__).resolve().parent.parent
 # the first use's way (the helper process compiles half: ``start.compiled_aside``), or one process
 FIRST_USE = (
     "from coopws import api; from coopws.numerics.solve import solver_for;"
-    "from coopws.numerics.systems import coupled_pose_system as c;"
+    "from coopws.numerics.coupled_pose import coupled_pose_system as c;"
     "solver_for(c(api.load_robot('{0}'), '{2}', api.load_robot('{1}'), 180.0, 0.0))"
 )
 ALONE = (
     "from coopws import api; from coopws.numerics.kernels import kernels_for;"
-    "from coopws.numerics.systems import coupled_pose_system as c;"
+    "from coopws.numerics.coupled_pose import coupled_pose_system as c;"
     "kernels_for(c(api.load_robot('{0}'), '{2}', api.load_robot('{1}'), 180.0, 0.0))"
 )
 

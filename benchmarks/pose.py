@@ -23,9 +23,9 @@ import numpy as np
 
 from coopws import api
 from tests import oracle_pose as oracle
-from tests.oracle_pose import UR, limit_distance, oracle_solutions, pose_rows
+from tests.oracle_pose import DELTA, UR, arm, limit_distance, oracle_solutions, pose_rows
 from tests.oracle_pose_batch import composed_counts, solutions_batch
-from tests.test_pose_failure import DELTA, arm, expected
+from tests.test_pose_failure import expected
 
 ROBOTS = Path(__file__).parent.parent / "coopws" / "data" / "robots"
 

@@ -33,8 +33,9 @@ from .model.poses import check_poses, poses_from
 from .model.robot_files import load_robot
 from .model.robots import Robot
 from .model.socket import socket_frames
+from .numerics.coupled_pose import coupled_pose_system
 from .numerics.solve import SolveResult, solver_for
-from .numerics.systems import coupled_pose_system, coupled_system, ik_system, pose_system
+from .numerics.systems import coupled_system, ik_system, pose_system
 
 __all__ = [
     "load_robot",
@@ -303,9 +304,10 @@ def solve_pose_failure(
     environment = _environment(collisions, floor_z, obstacles)
     if environment is not None:
         _pair_model_first(robot1, robot2, grasp, environment, method)
+    if method == "coupled":  # its system checks the arms before anything is solved
+        system = coupled_pose_system(robot1, segment.label, robot2, grasp.yaw2_deg, grasp.roll)
     sol1 = solve_poses(robot1, poses, seed=seed)
     if method == "coupled":
-        system = coupled_pose_system(robot1, segment.label, robot2, grasp.yaw2_deg, grasp.roll)
         rows = sol1.poses
         params = np.hstack([rows, np.tile([grasp.delta, grasp.a], (len(rows), 1))])
         result = solver_for(system, seed).solve(params)

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -621,6 +622,15 @@ def sockets(arm1, q, k, a, roll_deg):
     return frames, np.linalg.norm(np.cross(point - start, axis), axis=-1) <= 1e-12
 
 
+DELTA = 0.8  # robot 2's base distance in the pose-failure checks
+
+
+def targets(name1, n):
+    """n target frames of a built-in pose arm, the same in every run (a seed from its name)."""
+    rng = np.random.default_rng(zlib.crc32(name1.encode()))
+    return random_targets(*arm(name1)[1:], n, rng)[0]
+
+
 def base2(delta, yaw_deg):
     """Robot 2's base Tx(δ)·Rz(ψ)."""
     c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
@@ -659,3 +669,17 @@ def oracle_solutions(name, rows, conv, tool, T):
     if name in UR:
         return ur_ik(*UR[name], T)
     return spherical_wrist_ik(rows, conv, tool, T)
+
+
+def flagged_counts(name, frames):
+    """(N,) in-limit solution counts of a built-in pose arm at frames (N, 4, 4) by its closed form,
+    and (N,) bool: a solution there is near a singular configuration or a joint limit (where a
+    count may differ)."""
+    rows, conv, tool = load_arm(BUILTIN_ROBOTS / f"{name}.toml")
+    counts, flags = np.zeros(len(frames), dtype=int), np.zeros(len(frames), dtype=bool)
+    for t, T in enumerate(frames):
+        q, sigma = oracle_solutions(name, rows, conv, tool, T)
+        if len(q):
+            counts[t] = in_limit_count(q, rows)
+            flags[t] = np.min(sigma) < NEAR_SINGULAR or limit_distance(q, rows) < NEAR_LIMIT
+    return counts, flags

@@ -9,15 +9,15 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from coopws import api
+from coopws.numerics.coupled_pose import coupled_pose_system
 from coopws.numerics.start import start_solution
-from coopws.numerics.systems import coupled_pose_system
 
-from .oracle_pose import arm, pose_rows
+from .oracle_pose import DELTA, arm, pose_rows, targets
 from .oracle_pose_batch import composed_counts, solutions_batch
 from .support import run_cli
-from .test_pose_failure import DELTA, targets
 
 # one failure case per pair (each case is a program of its own: 30 s of compiling on 2 cores)
 CASES = [
@@ -46,12 +46,32 @@ def test_coupled_counts_are_the_composed_closed_forms(name1, name2, case, poses)
     assert np.array_equal(coupled.m_f, m_f) and np.array_equal(coupled.n_pairs, n_pairs)
     assert np.array_equal(coupled.m_f, decomposed.m_f)
     assert (m_f > 0).sum() >= poses // 4  # the helper holds often enough for this to bite
-    # its start: every solution at p*, as many as robot 1's times robot 2's
-    start = start_solution(system_of(name1, name2, case))
-    factors = [start_solution(f).count for f in system_of(name1, name2, case).factors]
+    # a = 0: the socket on the failed joint's axis holds nothing, and no pair is listed
+    on_axis = api.solve_pose_failure(
+        name1, pose_rows(T[:20]), replace(grasp, a=0.0), method="coupled"
+    )
+    assert not on_axis.m_f.any() and not on_axis.n_pairs.any()
+    assert all(on_axis.posture_pairs(t) == [] for t in range(20))
+    # its start: as many distinct solutions at p* as robot 1's times robot 2's, each one solving
+    # the system's own equations (evaluated here by sympy, not by the kernels)
+    system = system_of(name1, name2, case)
+    start = start_solution(system)
+    factors = [start_solution(f).count for f in system.factors]
     assert start.count == factors[0] * factors[1]
+    values = dict(system.coefficients)
+    symbols = {str(v): v for e in system.equations for v in e.free_symbols}
+    coefficients = [symbols[k] for k in values if k in symbols]
+    equations = sp.lambdify(
+        [system.unknowns, system.params, coefficients], list(system.equations), "numpy"
+    )
+    numbers = [values[str(k)] for k in coefficients]
+    for x in start.solutions:
+        assert np.abs(equations(x, start.p_star, numbers)).max() <= 1e-9
+    gaps = np.abs(start.solutions[:, None] - start.solutions[None]).max(axis=2)
+    assert gaps[~np.eye(start.count, dtype=bool)].min() >= 1e-6
 
 
+@pytest.mark.slow
 def test_a_written_system_short_of_its_count_is_an_error_not_a_total_degree_run():
     """Grown from one solution the loops stop at half of a UR pair's 64 (robot 1's wrist flips
     share a socket); a written system has no total-degree kernels to fall back on."""

@@ -11,7 +11,6 @@ import json
 import math
 import os
 import time
-import zlib
 from dataclasses import replace
 
 import numpy as np
@@ -24,6 +23,7 @@ from coopws.model.socket import socket_local
 
 from . import oracle_pose as oracle
 from .oracle_pose import (
+    DELTA,
     FLIP,
     NEAR_LIMIT,
     NEAR_SINGULAR,
@@ -33,11 +33,11 @@ from .oracle_pose import (
     oracle_solutions,
     pose_rows,
     sockets,
+    targets,
 )
 from .oracle_pose_batch import composed_counts, in_limit_counts, solutions_batch
 from .support import run_cli
 
-DELTA = 0.8
 # per robot pair, half FK of in-limit configurations, half box × SO(3); the issue's scale: 3000
 POSES = int(os.environ.get("POSE_ORACLE_POSES", "300"))
 
@@ -107,12 +107,6 @@ CASES = [
 
 
 PAIRS = [("ur5-pose", "ur10-pose"), ("irb120-pose", "ur5-pose")]
-
-
-def targets(name1, n):
-    """n target frames of robot 1, the same in every run (a seed from the arm's name)."""
-    rng = np.random.default_rng(zlib.crc32(name1.encode()))
-    return oracle.random_targets(*arm(name1)[1:], n, rng)[0]
 
 
 @pytest.mark.slow

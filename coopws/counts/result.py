@@ -53,7 +53,7 @@ class ConfigurationPair(NamedTuple):
 
 
 class PosturePair(NamedTuple):
-    """A real (robot 1, robot 2) solution pair counted once modulo 2π (decomposed method): each
+    """A real (robot 1, robot 2) solution pair counted once modulo 2π: each
     arm's angles in its first in-limit representative (wrapped where it has none) and how many
     in-limit configurations it stands for; the pair stands for w1·w2 configuration pairs."""
 
@@ -155,11 +155,13 @@ class PostFailure:
         return self.free.free[r, s2], self.free.first[r, s2]
 
     def posture_pairs(self, t: int) -> list[PosturePair]:
-        """Every real (robot 1, robot 2) solution pair at target t, once modulo 2π (decomposed
-        method, or every real endpoint of the coupled system): Σ w1·w2 over the pairs with
-        w1·w2 > 0 is ``n_pairs`` (where the grasp holds)."""
+        """Every real (robot 1, robot 2) solution pair at target t, once modulo 2π (the decomposed
+        method's, or the coupled system's real endpoints): Σ w1·w2 over the pairs with w1·w2 > 0
+        is ``n_pairs`` (none where the grasp holds nothing)."""
         c = self.counts
         if self.method == "coupled":
+            if self.robot1_model.holds_nothing(self.grasp.on(self.robot1_model), self.grasp.a):
+                return []  # a grasp on the failed joint's axis holds nothing, as decomposed
             return [
                 PosturePair(
                     c.q1[t, s],

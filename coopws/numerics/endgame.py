@@ -1,9 +1,11 @@
 """The singular endgame: a path that stalls within LATE of t = 1 and is still a failure after the
-retries heads for a singular solution of the target (a double root, or a curve of configurations:
-a UR arm's wrist at θ5 = 0 turns joints 4 and 6 about one axis). Where its last point settles,
-by truncated Gauss-Newton at the target, onto a solution at which the Jacobian is numerically rank
-deficient (σ_min ≤ RCOND σ_max, the truncation the steps assumed), the path ends SINGULAR, the
-target's property, as the tracker's own singular endpoints do; anywhere else it stays a failure.
+retries mostly heads for a singular solution of the target (a double root, or a curve of
+configurations: a UR arm's wrist at θ5 = 0 turns joints 4 and 6 about one axis). From its last
+point, at the target: where Newton converges to a regular solution (condition number ≤ 1 / RCOND)
+the path ends there, SUCCESS; else where truncated Gauss-Newton settles onto a
+solution at which the Jacobian is numerically rank deficient (σ_min ≤ RCOND σ_max, the truncation
+the steps assumed), the path ends SINGULAR, the target's property, as the tracker's own singular
+endpoints do; anywhere else it stays a failure.
 
 The equations and their exact Jacobian come from the system's sympy expressions (lambdified
 once per system, in under a second for a 6R pose system): the compiled kernels factor the
@@ -54,25 +56,49 @@ def _evaluators(system: PolynomialSystem):
     return residual, derivative
 
 
-def settles_singular(
-    system: PolynomialSystem, x: np.ndarray, params: np.ndarray, options: TrackerOptions
-) -> tuple[np.ndarray, bool]:
-    """Truncated Gauss-Newton at the target ``params`` from a stalled path's last point x (n,):
-    the point it settles at, and whether that is a solution (residual within the tracker's
-    residual_tol) where the Jacobian is numerically rank deficient (σ_min ≤ RCOND σ_max: no
-    regular root for Newton to refine to at this residual)."""
-    residual, derivative = _evaluators(system)
+def _newton(residual, derivative, x, params, options, rcond=None):
+    """x after at most ITERATIONS (truncated, with ``rcond``) Gauss-Newton steps at ``params``."""
     x = np.array(x, dtype=complex)
     for _ in range(ITERATIONS):
-        dx = np.linalg.lstsq(derivative(x, params), residual(x, params), rcond=RCOND)[0]
+        dx = np.linalg.lstsq(derivative(x, params), residual(x, params), rcond=rcond)[0]
         x -= dx
+        if not np.all(np.isfinite(x)):
+            break
         if np.abs(dx).max() <= options.final_tol * (1.0 + np.abs(x).max()):
             break
-    scale = max(1.0, float(np.abs(x).max()))
-    if not np.abs(residual(x, params)).max() <= options.residual_tol * scale:
-        return x, False
-    sigma = np.linalg.svd(derivative(x, params), compute_uv=False)
-    return x, bool(sigma[-1] <= RCOND * sigma[0])
+    return x
+
+
+def settle(
+    system: PolynomialSystem, x: np.ndarray, params: np.ndarray, options: TrackerOptions
+) -> tuple[np.ndarray, int | None, float, float]:
+    """Where a stalled path's last point x (n,) settles at the target ``params``: the point, its
+    code and its residual and 2-norm condition number. SUCCESS where Newton converges to a regular
+    solution (condition number ≤ 1 / RCOND: a stall is a sign of ill-conditioning, and between
+    that and the tracker's cond_max a point on a curve of solutions passes for regular); else
+    SINGULAR where
+    truncated Gauss-Newton settles on a solution (residual ≤ residual_tol) at which the Jacobian
+    is numerically rank deficient (σ_min ≤ RCOND σ_max); None otherwise. A stalled path can be
+    far from its end (0.05 to 0.3 from a curve of solutions that it approaches as a power of
+    1 − t), so the distance it moves is not bounded; a SUCCESS that another path reached too is a
+    duplicate (``mark_duplicates``), a failure."""
+    residual, derivative = _evaluators(system)
+    start = np.array(x, dtype=complex)
+    for rcond in (None, RCOND):
+        point = _newton(residual, derivative, start, params, options, rcond)
+        scale = max(1.0, float(np.abs(point).max()))
+        if not np.all(np.isfinite(point)):
+            continue
+        res = float(np.abs(residual(point, params)).max())
+        if not res <= options.residual_tol * scale:
+            continue
+        sigma = np.linalg.svd(derivative(point, params), compute_uv=False)
+        cond = float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else np.inf
+        if rcond is None and cond * RCOND <= 1.0:
+            return point, int(ReturnCode.SUCCESS), res, cond
+        if rcond is not None and sigma[-1] <= RCOND * sigma[0]:
+            return point, int(ReturnCode.SINGULAR), res, cond
+    return start, None, np.nan, np.nan
 
 
 def singular_endgame(
@@ -82,16 +108,21 @@ def singular_endgame(
     t: np.ndarray,
     params: np.ndarray,
     options: TrackerOptions,
-) -> tuple[np.ndarray, np.ndarray]:
-    """x (T, S, n) and codes (T, S) anew: every stalled path (MIN_STEP, MAX_STEPS, RESIDUAL) whose
-    t (T, S) reached 1 - LATE and that settles on a singular solution of its target ``params``
-    (T, p) ends there as SINGULAR; a system with ``verify`` must also accept the point."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """x (T, S, n), codes (T, S) and the settled paths' residual and condition number ((T, S),
+    NaN elsewhere) anew: every stalled path (MIN_STEP, MAX_STEPS, RESIDUAL) whose t (T, S)
+    reached 1 - LATE ends where it settles (``settle``) at its target ``params`` (T, p), if it
+    does; a system with ``verify`` must also accept the point. A settled SUCCESS may duplicate
+    another path's end: the caller marks duplicates again."""
     x, codes = x.copy(), codes.copy()
+    residuals, conds = np.full(codes.shape, np.nan), np.full(codes.shape, np.nan)
     late = np.isin(codes, STALLED) & (t >= 1.0 - LATE)
     for target, path in zip(*np.nonzero(late)):
-        point, singular = settles_singular(system, x[target, path], params[target], options)
-        if singular and system.verify is not None:
-            singular = bool(system.verify(point[None, None], params[target][None])[0, 0])
-        if singular:
-            x[target, path], codes[target, path] = point, ReturnCode.SINGULAR
-    return x, codes
+        point, code, res, cond = settle(system, x[target, path], params[target], options)
+        if code is not None and system.verify is not None:
+            if not system.verify(point[None, None], params[target][None])[0, 0]:
+                code = None
+        if code is not None:
+            x[target, path], codes[target, path] = point, code
+            residuals[target, path], conds[target, path] = res, cond
+    return x, codes, residuals, conds

@@ -50,9 +50,11 @@ class SolveResult:
     codes : (T, S) int64
         ``ReturnCode`` of each path (DUPLICATE set where two paths of a target met).
     residual : (T, S) float64
-        max-abs-part norm of H at the refined endpoint.
+        max-abs-part norm of H at the refined endpoint (the max-abs norm where the singular
+        endgame settled the path).
     cond : (T, S) float64
-        1-norm condition number of Hx at the refined endpoint.
+        1-norm condition number of Hx at the refined endpoint (the 2-norm one where the singular
+        endgame settled the path).
     steps : (T, S) int64
         Step attempts of each path.
     retried : (T,) bool
@@ -218,11 +220,18 @@ class Solver:
             take = bad[better]
             x[take], codes[take], info[take] = x2[better], codes2[better], info2[better]
             retried[bad] = True
+        residual, cond = info[..., 3], info[..., 4]
         if retried.any():
-            x, codes = singular_endgame(self.system, x, codes, info[..., 2], params, self.options)
-        return SolveResult(
-            x, codes, info[..., 3], info[..., 4], info[..., 1].astype(np.int64), retried
-        )
+            rows = np.flatnonzero(retried)
+            x2, codes2, residual2, cond2 = singular_endgame(
+                self.system, x[rows], codes[rows], info[rows, :, 2], params[rows], self.options
+            )
+            mark_duplicates(x2, codes2)
+            settled = ~np.isnan(residual2)
+            x[rows], codes[rows] = x2, codes2
+            residual[rows] = np.where(settled, residual2, residual[rows])
+            cond[rows] = np.where(settled, cond2, cond[rows])
+        return SolveResult(x, codes, residual, cond, info[..., 1].astype(np.int64), retried)
 
 
 _FIRST_USE = (

@@ -201,12 +201,18 @@ def monodromy_complete(
 
 
 def _from_witness(system: PolynomialSystem, rng: np.random.Generator):
-    """p* and its one known solution from the system's witness (refined), and the statistics."""
+    """p* and the solutions the system's witness knows there (one, or all of them; refined and
+    distinct), and the statistics."""
     p_star, x = system.witness(rng)
-    x, info = _refine_at(kernels_for(system).param, np.atleast_2d(x), p_star, LOOP_OPTIONS)
-    if info[0, 0] != ReturnCode.SUCCESS:
-        raise RuntimeError(f"{system.name}: the witness solution is not a regular solution")
-    return p_star, x, {"paths": 0, "witness": 1, "seconds": 0.0}
+    x = np.atleast_2d(x)
+    refined, info = _refine_at(kernels_for(system).param, x, p_star, LOOP_OPTIONS)
+    solutions = _nonsingular(refined, info)
+    if solutions.shape[0] < x.shape[0]:
+        raise RuntimeError(
+            f"{system.name}: {x.shape[0] - solutions.shape[0]} of the witness's {x.shape[0]} "
+            "solutions are not distinct regular solutions"
+        )
+    return p_star, solutions, {"paths": 0, "witness": int(x.shape[0]), "seconds": 0.0}
 
 
 # the helper process of ``compiled_aside``: it imports neither the lanes nor the parameter kernels,

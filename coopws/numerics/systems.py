@@ -23,7 +23,6 @@ from ..errors import InputError
 from ..model.placement import placed
 from ..model.robots import Robot
 from .chains import pose_witness, reaches_target
-from .coupled_pose import base_inverse, coupled_pose_witness, mated_local, reaches_both
 from .coupled_witness import coupled_witness
 
 COORDS = ("x", "y", "z")
@@ -53,8 +52,9 @@ class PolynomialSystem:
         unexpanded (products of the chain's transforms) with real symbols in place of the arm's
         numbers, and these are the symbols' names and values.
     witness : callable or None
-        ``witness(rng)`` -> (p, x): a generic complex parameter point and one solution there; the
-        start solve then grows the solution set by monodromy from x instead of a total-degree run.
+        ``witness(rng)`` -> (p, x): a generic complex parameter point and one solution there (or
+        (k, n): several, or all of them); the start solve then grows the solution set by
+        monodromy from x instead of a total-degree run.
     verify : callable or None
         ``verify(x, params)`` -> (T, S) bool: which endpoints x (T, S, n) at parameter rows (T, p)
         solve the problem the square system stands for (a pose system's six task equations also
@@ -62,7 +62,7 @@ class PolynomialSystem:
     factors : tuple of PolynomialSystem
         Systems whose generic root counts multiply to this one's (the coupled system: robot 1's IK
         and robot 2's): a start grown from the witness that falls short of it is completed by a
-        total-degree run.
+        total-degree run (an error for a system written in product form, which has none).
     """
 
     name: str
@@ -362,60 +362,4 @@ def pose_system(robot: Robot) -> PolynomialSystem:
         coefficients,
         partial(pose_witness, chain),
         partial(reaches_target, chain),
-    )
-
-
-@cache
-def coupled_pose_system(
-    robot1: Robot, segment_label: str, robot2: Robot, yaw2_deg: float, roll_deg: float
-) -> PolynomialSystem:
-    """The coupled post-failure system of two pose arms: robot 1's tool at the target pose (as in
-    ``pose_system``) and robot 2's tool frame, its base at Tx(δ)·Rz(ψ), on robot 1's socket at P(a)
-    on ``segment_label`` rolled by φ = ``roll_deg``, mated by Rx(180°) (``model.socket``): six
-    equations each, then c² + s² = 1 for all twelve joints. Unknowns: robot 1's (c, s) pairs,
-    then robot 2's; parameters the target (x, y, z, qw, qx, qy, qz), δ and a. Both chains' numbers
-    are coefficients; the socket's and ψ's are written in, so every failure case is a program of
-    its own. Its start grows from a witness (``coupled_pose.coupled_pose_witness``); generically
-    robot 1's pose solutions times robot 2's (``factors``)."""
-    _check_pose_arm(robot1)
-    _check_pose_arm(robot2)
-    segment = robot1.segment(segment_label)
-    c1, s1 = _cs_symbols(1, 6)
-    c2, s2 = _cs_symbols(7, 6)
-    target = sp.symbols("x y z", seq=True)
-    quat = sp.symbols(" ".join(QUATERNION), seq=True)
-    delta, a = sp.symbols("delta a")
-    A1, B1_inv, coefficients1 = split_chain(robot1, c1, s1)
-    A2, B2_inv, coefficients2 = split_chain(robot2, c2, s2, first=len(coefficients1))
-    body = robot1.frames_cs(c1, s1)[0][segment.body - 1]
-    local, chord = mated_local(robot1, segment, roll_deg)
-    mated = [[float(v) for v in row] for row in local]
-    for i in range(3):
-        mated[i][3] = mated[i][3] + a * float(chord[i]) if chord[i] else mated[i][3]
-    socket = _matmul(body, mated)
-    inverse = base_inverse(delta, yaw2_deg)
-    goal = [
-        [
-            sum(inverse[i][k] * socket[k][j] for k in range(3) if inverse[i][k] != 0)
-            for j in range(4)
-        ]
-        for i in range(3)
-    ]
-    for i in range(3):
-        goal[i][3] += inverse[i][3]
-    rhs = [
-        [sum(goal[i][k] * B2_inv[k][j] for k in range(4) if B2_inv[k][j] != 0) for j in range(4)]
-        for i in range(3)
-    ]
-    equations = pose_residuals(A1, B1_inv, target, quat) + _frame_residuals(A2, rhs)
-    equations += [sj**2 + cj**2 - 1 for cj, sj in zip(c1 + c2, s1 + s2)]
-    return PolynomialSystem(
-        f"coupled-pose:{robot1.name}:{segment.label}:{robot2.name}:yaw{yaw2_deg:g}:roll{roll_deg:g}",
-        tuple(equations),
-        _interleave(c1, s1) + _interleave(c2, s2),
-        tuple(target) + tuple(quat) + (delta, a),
-        coefficients1 + coefficients2,
-        partial(coupled_pose_witness, robot1, segment, robot2, roll_deg, yaw2_deg),
-        partial(reaches_both, robot1, segment, robot2, roll_deg, yaw2_deg),
-        (pose_system(robot1), pose_system(robot2)),
     )
