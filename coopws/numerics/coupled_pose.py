@@ -56,12 +56,11 @@ def mated_local(robot1: Robot, segment: Segment, roll_deg: float) -> tuple[np.nd
     )
 
 
-def base_inverse(delta, yaw2_deg: float) -> list[list]:
-    """``base_pose(δ, ψ)``⁻¹ = Rz(−ψ)·Tx(−δ), top three rows (its rotation's residue snapped to
-    0); δ a number, array or sympy symbol."""
+def base_inverse(yaw2_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """``base_pose(δ, ψ)``⁻¹ = [Rz(−ψ) | δ·o]: Rz(−ψ) (3, 3) (its residue snapped to 0) and the
+    offset per metre of δ, o = −Rz(−ψ)·(1, 0, 0)."""
     rotation = snapped(np.array(base_pose(0.0, yaw2_deg))[:3, :3]).T
-    offset = -rotation[:, 0]  # −Rᵀ·(δ, 0, 0)
-    return [[*rotation[i], offset[i] * delta] for i in range(3)]
+    return rotation, -rotation[:, 0]
 
 
 def socket_goal(robot1, segment, roll_deg, yaw2_deg, x1, delta, a) -> np.ndarray:
@@ -82,16 +81,9 @@ def socket_goal(robot1, segment, roll_deg, yaw2_deg, x1, delta, a) -> np.ndarray
     local, chord = mated_local(robot1, segment, roll_deg)
     mated = np.broadcast_to(local.astype(complex), lead + (4, 4)).copy()
     mated[..., :3, 3] += np.asarray(a, dtype=complex)[..., None] * chord
-    socket = body @ mated  # (..., 3, 4)
-    inverse = np.stack(
-        [
-            np.stack([np.broadcast_to(np.asarray(e, dtype=complex), lead) for e in row], -1)
-            for row in base_inverse(np.asarray(delta, dtype=complex), yaw2_deg)
-        ],
-        -2,
-    )
-    goal = inverse[..., :3] @ socket
-    goal[..., 3] += inverse[..., 3]
+    rotation, offset = base_inverse(yaw2_deg)
+    goal = rotation @ (body @ mated)  # (..., 3, 4)
+    goal[..., 3] += np.asarray(delta, dtype=complex)[..., None] * offset
     return goal
 
 
@@ -174,9 +166,11 @@ def coupled_pose_system(
     local, chord = mated_local(robot1, segment, roll_deg)
     mated = [[float(v) for v in row] for row in local]
     for i in range(3):
-        mated[i][3] = mated[i][3] + a * float(chord[i]) if chord[i] else mated[i][3]
+        if chord[i]:
+            mated[i][3] += a * float(chord[i])
     socket = _matmul(body, mated)
-    inverse = base_inverse(delta, yaw2_deg)
+    rotation, offset = base_inverse(yaw2_deg)
+    inverse = [[*rotation[i], offset[i] * delta] for i in range(3)]
     goal = [
         [
             sum(inverse[i][k] * socket[k][j] for k in range(3) if inverse[i][k] != 0)
