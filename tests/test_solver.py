@@ -185,37 +185,45 @@ def test_presets_agree():
         np.testing.assert_array_equal(ik_counts(solver.solve(points), PUMA).m, reference)
 
 
-def test_second_run_compiles_nothing(tmp_path):
+def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_path):
+    """Every cache empty (numba's too): a first use compiles the parameter homotopy's kernels (some
+    of them) and the scalar tracker of the total-degree run in this process, the lane tracker in
+    the helper process (here it comes from the cache: this process waits for it), the total-degree
+    kernels in whichever process gets to each first; a second run compiles nothing."""
     script = textwrap.dedent("""
         import json, numpy as np
         from coopws import api
         from coopws.counts import multiplicity
-        from coopws.numerics import lanes, solve, tracker
+        from coopws.numerics import solve, tracker
         from coopws.numerics.kernels import kernels_for
         from coopws.numerics.systems import ik_system
         robot = api.load_robot("planar2")
         api.solve_points(robot, [[1.0, 1.0]])
+        from coopws.numerics import lanes
         k = kernels_for(ik_system(robot))
-        fns = [tracker.track_range, tracker.refine_range, lanes.track_lanes_range,
-               lanes.track_lanes, lanes.refine_lanes_range, multiplicity._imag_and_modulus,
-               multiplicity._representatives, solve._mark_duplicates, *k.param.steps[:3],
-               *k.param.steps.lanes, *k.total_degree.steps[:3]]
-        print(json.dumps([sum(f.stats.cache_misses.values()) for f in fns]))
+        groups = {
+            "aside": [lanes.track_lanes_range, lanes.track_lanes, lanes.refine_lanes_range],
+            "here": [tracker.track_range, *k.param.steps.lanes],
+            "rest": [tracker.refine_range, multiplicity._imag_and_modulus,
+                     multiplicity._representatives, solve._mark_duplicates, *k.param.steps[:3],
+                     *k.total_degree.steps[:3]],
+        }
+        print(json.dumps({g: [sum(f.stats.cache_misses.values()) for f in fns]
+                          for g, fns in groups.items()}))
     """)
-    env = {**os.environ, "COOPWS_CACHE": str(tmp_path / "cache")}
-    runs = [
-        subprocess.run(
-            [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+    cache = tmp_path / "cache"
+    env = {**os.environ, "COOPWS_CACHE": str(cache), "NUMBA_CACHE_DIR": str(cache / "numba")}
+    first, second = (
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+            ).stdout.splitlines()[-1]
         )
         for _ in range(2)
-    ]
-    second = json.loads(runs[1].stdout.strip().splitlines()[-1])
-    assert second == [0] * len(second)
-    first = json.loads(runs[0].stdout.strip().splitlines()[-1])
-    assert sum(first[8:-3]) > 0  # the parameter homotopy's kernels were compiled by this process
-    # and the total-degree ones by the helper process of the first use, meanwhile: here they came
-    # from the cache
-    assert first[-3:] == [0, 0, 0]
+    )
+    assert all(v == 0 for misses in second.values() for v in misses)
+    assert first["aside"] == [0] * 3
+    assert first["here"][0] > 0 and sum(first["here"][1:]) > 0
 
 
 def test_a_witness_start_that_falls_short_is_completed_by_a_total_degree_run(monkeypatch):

@@ -1,7 +1,7 @@
 """The generated kernels on disk and in memory: one module per structure under the cache directory,
 written once (atomically), imported, and compiled by numba for the signatures it lists
 (``SIGNATURES``: the parameter homotopy's at load, the rest at their first use or in the helper
-process of a first use, ``start.compiled_aside``); numba's ``cache=True`` keeps the machine code
+process of a first use, ``start.prepare_first_use``); numba's ``cache=True`` keeps the machine code
 beside the module, so a second run, or another arm of the same structure, compiles nothing.
 ``kernels_for`` binds a structure's compiled steps to one system's coefficients.
 """
@@ -104,14 +104,16 @@ def _compile(module, prefix: str, reverse: bool = False) -> int:
     return len(names)
 
 
-def compile_aside(path: Path) -> None:
-    """What ``start.compiled_aside``'s second process compiles into numba's cache: the total-degree
-    functions of the module at ``path``, or where it has none (a system with a witness) its
-    parameter homotopy's from the last one back, while the first process compiles them from the
-    first on (each loads from the cache what the other has finished)."""
+def compile_aside(path: Path, from_witness: bool, from_the_end: bool = False) -> None:
+    """The helper's share of a first use (``start.prepare_first_use``), compiled into numba's cache:
+    for a start from a witness, the parameter homotopy's functions of the module at ``path`` from
+    the last one back (the first process compiles them from the first on); for a total-degree
+    start, the total-degree functions. ``from_the_end``: the same share from the other end, as the
+    first process takes over what the helper has not finished (each loads from the cache what the
+    other has finished)."""
     module = _import_kernels(Path(path))
-    if not _compile(module, "total_degree_"):
-        _compile(module, "param_", reverse=True)
+    if from_witness or not _compile(module, "total_degree_", reverse=from_the_end):
+        _compile(module, "param_", reverse=not from_the_end)
 
 
 def write_kernels(system: PolynomialSystem) -> Path:

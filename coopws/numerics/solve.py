@@ -20,7 +20,13 @@ import numpy as np
 from ..files import cache_dir
 from .endgame import singular_endgame
 from .kernels import kernel_path, kernels_for
-from .start import StartSolution, compiled_aside, generic_params, start_path, start_solution
+from .start import (
+    StartSolution,
+    generic_params,
+    prepare_first_use,
+    start_path,
+    start_solution,
+)
 from .systems import PolynomialSystem
 from .threads import TARGET_GRAIN, over_ranges
 from .tracker import ReturnCode, TrackerOptions
@@ -260,6 +266,5 @@ def _prepared(system: PolynomialSystem, seed: int) -> Solver:
             file=sys.stderr,
             flush=True,
         )
-        with compiled_aside(system):
-            kernels_for(system)  # the parameter homotopy's here, the start solve's aside
+        prepare_first_use(system)
     return Solver(system, seed)

@@ -3,8 +3,7 @@
 A projective total-degree homotopy with the gamma trick (∏ deg f_i paths), or for a system with a
 witness (``PolynomialSystem.witness``) its one solution at its own p*, then completeness confirmed
 by monodromy loops p* -> p1 -> p2 -> p* (new solutions are added until several loops in a row find
-nothing new). Results are cached on disk, keyed by the
-system's digest and the seed.
+nothing new). Results are cached on disk, keyed by the system's digest and the seed.
 """
 
 from __future__ import annotations
@@ -12,10 +11,10 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import select
 import subprocess
 import sys
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -24,8 +23,8 @@ import numpy as np
 
 from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
-from .kernels import kernel_path, kernels_for, write_kernels
-from .tracker import ReturnCode, TrackerOptions
+from .kernels import compile_aside, kernel_path, kernels_for, write_kernels
+from .tracker import TRACK_RANGE_SIG, ReturnCode, TrackerOptions, track_range
 from .tracking import refine, track
 
 if TYPE_CHECKING:
@@ -212,43 +211,57 @@ def _from_witness(system: PolynomialSystem, rng: np.random.Generator):
             f"{system.name}: {x.shape[0] - solutions.shape[0]} of the witness's {x.shape[0]} "
             "solutions are not distinct regular solutions"
         )
-    return p_star, solutions, {"paths": 0, "witness": int(x.shape[0]), "seconds": 0.0}
+    return p_star, solutions, {"paths": 0, "witness": int(x.shape[0])}
 
 
-# the helper process of ``compiled_aside``: it imports neither the lanes nor the parameter kernels,
-# which this process compiles meanwhile
+# the helper process of a first use (``prepare_first_use``): the lane tracker first (compiled at
+# its import unless numba's cache has it), a line on stdout when it is in the cache, then its share
+# of the kernels (``kernels.compile_aside``)
 _COMPILE_FOR_START = (
-    "import sys; from coopws.numerics.kernels import compile_aside; "
-    "from coopws.numerics.tracker import TRACK_RANGE_SIG, track_range; "
-    "compile_aside(sys.argv[1]); track_range.compile(TRACK_RANGE_SIG)"
+    "import sys; from coopws.numerics import lanes; print('lanes', flush=True); "
+    "from coopws.numerics.kernels import compile_aside; "
+    "compile_aside(sys.argv[1], sys.argv[2] == 'witness')"
 )
+HELPER_TIMEOUT_S = 600
 
 
-@contextmanager
-def compiled_aside(system: PolynomialSystem):
-    """While the body runs, a second process compiles into numba's cache what a start solve needs
-    and the parameter homotopy does not (the total-degree kernels, the scalar tracker), or for a
-    system that starts from its witness, half of the parameter homotopy's functions
-    (``kernels.compile_aside``). On two cores a first use takes the time of the larger half. Only
-    for a system whose kernels are not written yet; whatever the helper has not finished compiles
-    here at its first use."""
+def prepare_first_use(system: PolynomialSystem) -> None:
+    """Compile what a first use of ``system`` needs on two cores: a helper process compiles into
+    numba's cache the lane tracker, then for a system that starts from its witness the parameter
+    homotopy's functions from the last one back, or else the total-degree functions
+    (``kernels.compile_aside``); this process meanwhile the parameter homotopy's from the first on
+    and, for a total-degree start, the scalar tracker. Then it waits for the lane tracker, takes
+    what is left of the helper's share from the other end (loading from the cache what the helper
+    has finished) and stops the helper. Only for a system whose kernels are not written yet."""
     if kernel_path(system).exists():
-        yield
+        kernels_for(system)
         return
+    from_witness = system.witness is not None
     helper = subprocess.Popen(
-        [sys.executable, "-c", _COMPILE_FOR_START, str(write_kernels(system))],
+        [
+            sys.executable,
+            "-c",
+            _COMPILE_FOR_START,
+            str(write_kernels(system)),
+            "witness" if from_witness else "total-degree",
+        ],
         stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
+        text=True,
     )
     try:
-        yield
-        helper.wait(timeout=600)
-    except BaseException:  # an interrupt, or a helper past its time: nothing of it is needed
+        kernels_for(system)
+        if not from_witness:
+            track_range.compile(TRACK_RANGE_SIG)
+        # the lane tracker compiled here too would only double the helper's work
+        if select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]:
+            helper.stdout.readline()  # "lanes", or nothing if the helper failed
+        compile_aside(kernel_path(system), from_witness, from_the_end=True)
+    finally:  # an interrupt, or a helper past its time: nothing of it is needed any more
         helper.kill()
         helper.wait()
-        if not isinstance(sys.exc_info()[1], subprocess.TimeoutExpired):
-            raise
+        helper.stdout.close()
 
 
 def start_path(system: PolynomialSystem, seed: int) -> Path:
@@ -299,6 +312,7 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
     """Solve the start system at the seed's p*: total degree then monodromy, or from the
     system's witness by monodromy."""
     rng = np.random.default_rng([seed, 0xC00B])
+    began = time.perf_counter()
     if system.witness is None:
         p_star = random_point(rng, len(system.params))
         solutions, stats = solve_total_degree(system, p_star, rng)
@@ -318,6 +332,6 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
             merged = np.vstack([solutions, found])
             solutions = merged[distinct(merged)]
             stats.update(total_degree_stats, witness_short_of=expected)
-    stats.update(loop_stats)
+    stats.update(loop_stats, seconds=time.perf_counter() - began)
     stats["solutions"] = int(solutions.shape[0])
     return StartSolution(system.digest, seed, p_star, solutions, stats)

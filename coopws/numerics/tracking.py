@@ -1,6 +1,9 @@
 """The one entry point for tracking and refining: the lane tracker (coopws.numerics.lanes) where the
 homotopy has lane steps, the scalar one (coopws.numerics.tracker) otherwise; the same results either
-way, on the threads of ``coopws.numerics.threads``."""
+way, on the threads of ``coopws.numerics.threads``. The lane tracker is imported at its first use,
+not here: with an empty numba cache its compilation is the largest piece of a first use, and the
+helper process of ``start.prepare_first_use`` does it while this one compiles the new system's
+kernels."""
 
 from __future__ import annotations
 
@@ -12,7 +15,6 @@ from numba.experimental.function_type import _get_wrapper_address
 
 from .kernel_runtime import CHORD_SIG, ENDPOINT_SIG, LANE_SIG, NEWTON_SIG
 from .kernels import Homotopy, Steps
-from .lanes import _TRACK_LANES_SIG, refine_lanes_range, track_lanes, track_lanes_range
 from .threads import over_ranges
 from .tracker import INFO_FIELDS, TrackerOptions, refine_range, track_range
 
@@ -38,8 +40,10 @@ class _Address(WrapperAddressProtocol):
 @cache
 def _lane_functions(steps: Steps) -> tuple:
     """track_lanes and the lane steps (``track_lanes_range``'s functions) by address."""
+    from . import lanes
+
     return (
-        _Address(track_lanes, _TRACK_LANES_SIG),
+        _Address(lanes.track_lanes, lanes._TRACK_LANES_SIG),
         *(_Address(f, LANE_SIG) for f in steps.lanes),
     )
 
@@ -66,6 +70,8 @@ def track(
     out_info = np.empty((n_targets * n_starts, len(INFO_FIELDS)), np.float64)
     arrays = (starts, data, options.as_array(), out_x, out_info)
     if steps.lanes is not None and options.homogeneous_index < 0:
+        from .lanes import track_lanes_range
+
         over_ranges(
             track_lanes_range, out_x.shape[0], *_lane_functions(steps), *arrays, grain=PATH_GRAIN
         )
@@ -87,6 +93,8 @@ def refine(
     data, steps = homotopy.rows(data), homotopy.steps
     info = np.zeros((x.shape[0], len(INFO_FIELDS)))  # steps and t stay 0: no path was tracked
     if steps.lanes is not None:
+        from .lanes import refine_lanes_range
+
         over_ranges(
             refine_lanes_range,
             x.shape[0],
