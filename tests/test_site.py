@@ -542,43 +542,54 @@ def test_a_page_over_the_limit_says_why(site, tmp_path, monkeypatch):
     assert "This page is" not in (site["out"] / "puma-maps.html").read_text(encoding="utf-8")
 
 
-@pytest.mark.browser
-def test_every_page_renders_offline_without_errors(site, browser):
-    out = site["out"]
+CUT_TABLES = """() => Array.from(document.querySelectorAll('.table'))
+    .filter(d => d.scrollWidth > d.clientWidth)
+    .map(d => (d.querySelector('caption') || {}).textContent)"""
+
+
+@pytest.fixture(scope="module")
+def visits(site, browser):
+    """Every page opened once at 1400 px, as a reader would: the tables wider than their column at
+    load, then, scrolled through, which plots drew, the WebGL canvases, the console errors and the
+    requests outside the site."""
+    out, seen = site["out"], {}
     for path in _pages(out):
         page, errors, outside = _open(browser, path, out)
+        cut = page.evaluate(CUT_TABLES)
         _scroll_through(page)  # plots are drawn when scrolled to
-        rendered = page.evaluate(RENDERED)
-        assert all(ok for _, ok in rendered), (
-            f"{path.name}: not rendered {[i for i, ok in rendered if not ok]}"
+        seen[path.name] = dict(
+            cut=cut,
+            rendered=page.evaluate(RENDERED),
+            canvases=page.evaluate(
+                "() => document.querySelectorAll('.plotly-graph-div canvas').length"
+            ),
+            errors=list(errors),
+            outside=list(outside),
+            divs=len(re.findall(r'class="plotly-graph-div"', path.read_text(encoding="utf-8"))),
         )
-        assert len(rendered) == len(
-            re.findall(r'class="plotly-graph-div"', path.read_text(encoding="utf-8"))
-        )
-        if path.name.endswith("-maps.html") or path.name.startswith(("robot-puma", "reach-")):
-            gl = page.evaluate("() => document.querySelectorAll('.plotly-graph-div canvas').length")
-            assert gl > 0 or "planar2" in path.name, path.name  # the 3D scenes drew with WebGL
-        assert errors == [], f"{path.name}: console errors {errors[:3]}"
-        assert outside == [], f"{path.name}: requests outside the site {outside[:3]}"
         page.close()
+    return seen
 
 
 @pytest.mark.browser
-def test_no_table_is_cut_off_at_the_usual_width(site, browser):
+def test_every_page_renders_offline_without_errors(visits):
+    for name, v in visits.items():
+        rendered = v["rendered"]
+        assert all(ok for _, ok in rendered), (
+            f"{name}: not rendered {[i for i, ok in rendered if not ok]}"
+        )
+        assert len(rendered) == v["divs"]
+        if name.endswith("-maps.html") or name.startswith(("robot-puma", "reach-")):
+            assert v["canvases"] > 0 or "planar2" in name, name  # the 3D scenes drew with WebGL
+        assert v["errors"] == [], f"{name}: console errors {v['errors'][:3]}"
+        assert v["outside"] == [], f"{name}: requests outside the site {v['outside'][:3]}"
+
+
+@pytest.mark.browser
+def test_no_table_is_cut_off_at_the_usual_width(visits):
     """At 1400 px every table shows all its columns (the helpers' ranking beside its maps, the start
     solves' statistics); a narrower window scrolls them."""
-    out, cut = site["out"], []
-    for path in _pages(out):
-        page, _, _ = _open(browser, path, out)
-        cut += [
-            f"{path.name}: {caption}"
-            for caption in page.evaluate(
-                "() => Array.from(document.querySelectorAll('.table'))"
-                ".filter(d => d.scrollWidth > d.clientWidth)"
-                ".map(d => (d.querySelector('caption') || {}).textContent)"
-            )
-        ]
-        page.close()
+    cut = [f"{name}: {caption}" for name, v in visits.items() for caption in v["cut"]]
     assert cut == [], "tables wider than their column:\n" + "\n".join(cut)
 
 
