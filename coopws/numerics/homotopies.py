@@ -144,6 +144,11 @@ class Memory:
             else [f"    {array}[{k}] = {expr}"]
         )
 
+    def spare(self, k: int) -> str:
+        """Lane l's real slot ``k`` (0 or 1) that no step reads (the imaginary parts of the result
+        and the mask rows): a value one loop over the lanes leaves to the next."""
+        return self._part(("out", "mask")[k], 0, True)
+
     def result(self, expr: str) -> list[str]:
         """Lines handing back the step's result: returned, or stored in the lane's result row."""
         return self.store_real("out", 0, expr) if self.lanes else [f"    return {expr}"]
