@@ -5,6 +5,7 @@ endpoints (the square system's six task equations also hold at points that reach
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 WITNESS_IMAG = 0.5  # spread of the witness angles' imaginary parts
@@ -15,17 +16,35 @@ def tool_frames(chain, cs: np.ndarray) -> np.ndarray:
     interleaved as the unknowns."""
     cs = np.asarray(cs, dtype=complex)
     lead = cs.shape[:-1]
-    frame = np.broadcast_to(np.asarray(chain[0], dtype=complex)[:3], lead + (3, 4)).copy()
-    for k in range(6):
-        # · Rz(θ): columns 0 and 1 rotate; then · M_k as one matrix product over every row (a
-        # batched product of small matrices costs a call per matrix)
-        c, s = cs[..., 2 * k, None], cs[..., 2 * k + 1, None]
-        col0, col1 = frame[..., 0].copy(), frame[..., 1]
-        frame[..., 0] = c * col0 + s * col1
-        frame[..., 1] = c * col1 - s * col0
-        after = np.asarray(chain[k + 1], dtype=complex)
-        frame = (frame.reshape(-1, 4) @ after).reshape(frame.shape)
-    return frame
+    transforms = np.ascontiguousarray(np.array(chain, dtype=complex))
+    flat = np.ascontiguousarray(cs.reshape(-1, cs.shape[-1]))
+    return _frames(transforms, flat).reshape(lead + (3, 4))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _frames(transforms, cs):
+    """M_0 · Rz(θ_1) · M_1 ⋯ Rz(θ_6) · M_6's top rows at each row of cs (N, 12): numpy's batched
+    products of small matrices cost a call per matrix, a pose check of every endpoint 3 µs each."""
+    out = np.empty((cs.shape[0], 3, 4), np.complex128)
+    row = np.empty(4, np.complex128)
+    for p in range(cs.shape[0]):
+        frame = out[p]
+        frame[:, :] = transforms[0, :3, :]
+        for k in range(6):
+            c, s = cs[p, 2 * k], cs[p, 2 * k + 1]
+            after = transforms[k + 1]
+            for i in range(3):
+                # · Rz(θ): columns 0 and 1 rotate; then · M_k
+                col0, col1 = frame[i, 0], frame[i, 1]
+                frame[i, 0] = c * col0 + s * col1
+                frame[i, 1] = c * col1 - s * col0
+                for j in range(4):
+                    acc = 0j
+                    for m in range(4):
+                        acc += frame[i, m] * after[m, j]
+                    row[j] = acc
+                frame[i, :] = row
+    return out
 
 
 def quaternion_rotations(quat: np.ndarray) -> np.ndarray:
