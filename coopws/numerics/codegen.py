@@ -222,10 +222,9 @@ def _unrolled_endpoint(
     lanes, the one ``{prefix}_lanes_factor`` leaves in F). In lanes H goes to the velocity rows and
     the condition number to the result row, and the unit solves are written out one after another
     (a loop inside the lane loop would not vectorise); both do the same operations on the same
-    values. Beyond ``UNROLLED_UNIT_SOLVES`` unknowns the unit solves are a loop, as in the scalar
-    step, around the lanes' loop (``_looped_lane_endpoint``): the unrolled solves' code grows as n^3
-    and its compilation with it (43 s of a pose system's first use), for a step that runs once per
-    path."""
+    values. Beyond ``UNROLLED_UNIT_SOLVES`` unknowns they loop (``_looped_lane_endpoint``): the
+    unrolled solves' code grows as n^3 and its compilation with it (43 s of a pose system's first
+    use), for a step that runs once per path."""
     n = len(parts.H)
     la = UnrolledLU(n, pairs, u.zeros)
     la.factor()
@@ -263,22 +262,17 @@ def _lane_endpoint(prefix, mem, body):
 
 
 def _looped_lane_endpoint(prefix, mem, parts, u, first, unit, la, column):
-    """The lane endpoint with the unit solves in a loop: over the unit columns outside, over the
-    lanes inside, so that the lanes still vectorise (a loop inside the lane loop does not). The
-    lanes' anorm and inv_norm wait in spare slots (``Memory.spare``) from one lane loop to the
-    next; each lane does the scalar step's operations in its order."""
+    """The lane endpoint with the unit solves in a loop over the columns around the lanes' loop, so
+    that the lanes still vectorise; each lane's anorm and inv_norm wait in spare slots
+    (``Memory.spare``), and each lane does the scalar step's operations in its order."""
     anorm, inv_norm = mem.spare(0), mem.spare(1)
-    setup = mem.function(
-        f"{prefix}_lanes_endpoint", "", first + [f"    {anorm} = anorm", f"    {inv_norm} = 0.0"]
-    )
-    solves = mem.function(
-        "", "", _load(mem, u.stored) + unit + la.lines + [_column_norm(la, column, inv_norm)]
-    )[1:]
-    result = ["    ok = " + mem.load_real("out", 0) + " == 0.0"]
-    result += mem.result(f"select(ok, {anorm} * {inv_norm}, np.inf)")
-    finish = mem.function("", "", result)[1:]
-    lines = setup + [f"    for j in range({len(parts.H)}):"] + indented(solves) + finish
-    return _after(f"{prefix}_lanes_factor", lines)
+    keep = [f"    {anorm} = anorm", f"    {inv_norm} = 0.0"]
+    solves = _load(mem, u.stored) + unit + la.lines + [_column_norm(la, column, inv_norm)]
+    finish = [f"    ok = {mem.load_real('out', 0)} == 0.0"]
+    finish += mem.result(f"select(ok, {anorm} * {inv_norm}, np.inf)")
+    lines = mem.function(f"{prefix}_lanes_endpoint", "", first + keep)
+    lines += [f"    for j in range({len(parts.H)}):"] + indented(mem.function("", "", solves)[1:])
+    return _after(f"{prefix}_lanes_factor", lines + mem.function("", "", finish)[1:])
 
 
 def _column_norm(la, column, inv_norm="inv_norm"):
