@@ -306,7 +306,6 @@ def main() -> None:
     t = time.perf_counter()
     start = start_solution(system, seed=0, use_cache=False)
     figures["puma_coupled_start_solve_s"] = time.perf_counter() - t
-    figures["puma_coupled_start_solve_total_degree_s"] = start.stats["seconds"]
     figures["puma_coupled_start_solutions"] = f"{start.count} of {start.stats['paths']}"
 
     planar_points = np.random.default_rng(1).uniform(-2, 2, (1_000_000, 2))

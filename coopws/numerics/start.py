@@ -230,9 +230,10 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     numba's cache the lane tracker, then for a system that starts from its witness the parameter
     homotopy's functions from the last one back, or else the total-degree functions
     (``kernels.compile_aside``); this process meanwhile the parameter homotopy's from the first on
-    and, for a total-degree start, the scalar tracker. Then it waits for the lane tracker, takes
-    what is left of the helper's share from the other end (loading from the cache what the helper
-    has finished) and stops the helper. Only for a system whose kernels are not written yet."""
+    and, for a total-degree start or a homotopy without lane steps, the scalar tracker. Then it
+    waits for the lane tracker, takes what is left of the helper's share from the other end
+    (loading from the cache what the helper has finished) and stops the helper. Only for a system
+    whose kernels are not written yet."""
     if kernel_path(system).exists():
         kernels_for(system)
         return
@@ -251,12 +252,13 @@ def prepare_first_use(system: PolynomialSystem) -> None:
         text=True,
     )
     try:
-        kernels_for(system)
-        if not from_witness:
+        kernels = kernels_for(system)
+        if not from_witness or kernels.param.steps.lanes is None:  # the scalar tracker's paths
             track_range.compile(TRACK_RANGE_SIG)
         # the lane tracker compiled here too would only double the helper's work
-        if select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]:
-            helper.stdout.readline()  # "lanes", or nothing if the helper failed
+        ready = select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]
+        if not ready or helper.stdout.readline() != "lanes\n":
+            print("coopws: the compiling helper process stopped early", file=sys.stderr)
         compile_aside(kernel_path(system), from_witness, from_the_end=True)
     finally:  # an interrupt, or a helper past its time: nothing of it is needed any more
         helper.kill()
