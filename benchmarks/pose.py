@@ -138,9 +138,7 @@ def first_use(figures: dict) -> None:
     )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, COOPWS_CACHE=cache)
-        subprocess.run(
-            [sys.executable, "-c", "import coopws.numerics.lanes"], env=env, check=True
-        )
+        subprocess.run([sys.executable, "-c", "import coopws.numerics.lanes"], env=env, check=True)
         for label, seed in (("empty structure cache", 1), ("structure cached", 2)):
             began = time.perf_counter()
             subprocess.run([sys.executable, "-c", script, str(seed)], env=env, check=True,
