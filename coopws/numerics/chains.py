@@ -24,7 +24,7 @@ def tool_frames(chain, cs: np.ndarray) -> np.ndarray:
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _frames(transforms, cs):
     """M_0 · Rz(θ_1) · M_1 ⋯ Rz(θ_6) · M_6's top rows at each row of cs (N, 12): numpy's batched
-    products of small matrices cost a call per matrix, a pose check of every endpoint 3 µs each."""
+    products of small matrices cost a call per matrix (about 1.5 µs per ur5-pose path)."""
     out = np.empty((cs.shape[0], 3, 4), np.complex128)
     row = np.empty(4, np.complex128)
     for p in range(cs.shape[0]):

@@ -235,15 +235,15 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     (loading from the cache what the helper has finished) and stops the helper. Only for a system
     whose kernels are not written yet."""
     if kernel_path(system).exists():
-        kernels_for(system)
         return
     from_witness = system.witness is not None
+    path = write_kernels(system)
     helper = subprocess.Popen(
         [
             sys.executable,
             "-c",
             _COMPILE_FOR_START,
-            str(write_kernels(system)),
+            str(path),
             "witness" if from_witness else "total-degree",
         ],
         stdin=subprocess.DEVNULL,
@@ -259,7 +259,7 @@ def prepare_first_use(system: PolynomialSystem) -> None:
         ready = select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]
         if not ready or helper.stdout.readline() != "lanes\n":
             print("coopws: the compiling helper process stopped early", file=sys.stderr)
-        compile_aside(kernel_path(system), from_witness, from_the_end=True)
+        compile_aside(path, from_witness, from_the_end=True)
     finally:  # an interrupt, or a helper past its time: nothing of it is needed any more
         helper.kill()
         helper.wait()
