@@ -83,6 +83,18 @@ CASES = [
         ["solve", "planar2", "1", "1", "--points", "p.csv"],
         ["coords", "[1.0, 1.0]"],
     ),
+    (
+        "csv-and-quat",
+        {"p.csv": "x,y,z,qw,qx,qy,qz\n0.3,0.2,0.4,1,0,0,0\n"},
+        ["solve", "ur5-pose", "--points", "p.csv", "--quat", "1", "0", "0", "0"],
+        ["coords", "not both"],
+    ),
+    (
+        "csv-pose-not-unit",
+        {"p.csv": "x,y,z,qw,qx,qy,qz\n0.3,0.2,0.4,1,0,0,0\n0.3,0.2,0.4,0.5,0.5,0.5,0.4\n"},
+        ["solve", "ur5-pose", "--points", "p.csv"],
+        ["quaternion (row 2)", "[0.5, 0.5, 0.5, 0.4]", "unit norm"],
+    ),
     # robot files
     (
         "robot-1-joint",

@@ -8,7 +8,14 @@ import pytest
 import sympy as sp
 
 from coopws.model.meshes import robot2_placement
-from coopws.model.placement import base_pose, placed, pose_matrix, to_local, to_world
+from coopws.model.placement import (
+    base_pose,
+    frames_to_local,
+    placed,
+    pose_matrix,
+    to_local,
+    to_world,
+)
 from coopws.model.robot_files import load_robot
 from coopws.viewer.scene import base_pose as viewer_base_pose
 
@@ -41,6 +48,20 @@ def test_to_local_inverts_to_world_one_point_or_many():
     together = to_local(world, poses)
     alone = np.array([to_local(w[None], pose_matrix(0.9, y))[0] for w, y in zip(world, yaws)])
     assert np.array_equal(together, alone)
+
+
+@pytest.mark.parametrize("yaw", [37.0, 90.0, -120.0])
+def test_frames_to_local_is_the_inverse_placement_for_any_yaw(yaw):
+    """A pose arm's socket frames in robot 2's root frame: (Tx(δ)·Rz(ψ))⁻¹ · F, position and
+    rotation, with the pose written by hand (ψ off 0 and 180°, where Rz(ψ)ᵀ ≠ Rz(ψ))."""
+    rng = np.random.default_rng(3)
+    frames = np.tile(np.eye(4), (20, 1, 1))
+    frames[:, :3, :3] = np.linalg.qr(rng.normal(size=(20, 3, 3)))[0]
+    frames[:, :3, 3] = rng.normal(size=(20, 3))
+    c, s = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+    by_hand = np.array([[c, -s, 0, 0.7], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+    expected = np.linalg.inv(by_hand) @ frames
+    np.testing.assert_allclose(frames_to_local(frames, pose_matrix(0.7, yaw)), expected, atol=1e-14)
 
 
 @pytest.mark.parametrize("robot", ["planar2", "puma3"])

@@ -199,3 +199,88 @@ def test_a_position_arm_refuses_an_orientation():
     assert out.returncode == 2 and "position arm" in out.stderr
     with pytest.raises(api.InputError, match="position arm"):
         api.solve_poses("ur5", [[0.3, 0.2, 0.4, 1, 0, 0, 0]])
+
+
+@pytest.mark.parametrize("norm, refused", [(1 + 2e-6, True), (1 - 2e-6, True), (1 + 5e-7, False)])
+def test_a_quaternion_off_unit_norm_by_more_than_1e_6_is_refused_not_normalised(norm, refused):
+    """README, "Pose arms": |q| off 1 by more than 1e-6 (either side) is refused in one line
+    naming the quaternion; within it the row is kept as given, not normalised."""
+    from coopws.model.poses import check_poses
+
+    row = [0.3, 0.2, 0.4, *(norm * np.array([0.6, 0.0, 0.8, 0.0]))]
+    if refused:
+        with pytest.raises(api.InputError, match="pose quaternion.*must have unit norm"):
+            check_poses([row])
+    else:
+        assert check_poses([row]).tolist() == [row]
+
+
+@pytest.mark.parametrize("column", [1, 4])
+def test_a_pose_row_with_a_non_finite_number_is_refused(column):
+    """A NaN position or quaternion entry is refused (|q| = NaN is never 'off by more than')."""
+    from coopws.model.poses import check_poses
+
+    row = [0.3, 0.2, 0.4, 1.0, 0.0, 0.0, 0.0]
+    row[column] = float("nan")
+    with pytest.raises(api.InputError, match="must be finite"):
+        check_poses([[0.3, 0.2, 0.4, 1.0, 0.0, 0.0, 0.0], row])
+
+
+def test_pose_arm_tool_frames_are_the_dh_tables_tool_frames():
+    """The tool frame of a DH pose arm, [tool] row included (its θ too: irb120-pose's 180°, a
+    random arm's in modified DH), is the oracle's own DH product of the file's rows."""
+    rng = np.random.default_rng(31)
+    q = rng.uniform(-np.pi, np.pi, (50, 6))
+    for name in ("ur5-pose", "irb120-pose", "puma560-pose"):
+        rows, conv, tool = oracle.load_arm(oracle.BUILTIN_ROBOTS / f"{name}.toml")
+        frames = load_robot(name).fk_pose(q)
+        np.testing.assert_allclose(frames, oracle.dh_fk(rows, q, conv, tool), atol=1e-12)
+    for k in range(3):
+        arm = random_arm(rng, joints=6)
+        rows, tool = oracle_arm(arm)
+        robot = parse_robot(arm_toml(arm, f"tool{k}"), f"tool{k}.toml")
+        np.testing.assert_allclose(
+            robot.fk_pose(q), oracle.dh_fk(rows, q, "modified", tool), atol=1e-12
+        )
+
+
+def test_irb120_pose_tool0_is_abbs_calibration_frame():
+    """ABB's figures: at the calibration position tool0 sits at (374, 0, 630) mm with z along
+    axis 6 (forward, +x) and x down; the [tool] row's θ = 180° makes the x axis point down."""
+    frame = load_robot("irb120-pose").fk_pose(np.zeros(6))
+    np.testing.assert_allclose(frame[:3, 3], [0.374, 0.0, 0.630], atol=1e-12)
+    np.testing.assert_allclose(frame[:3, :3], [[0, 0, 1], [0, 1, 0], [-1, 0, 0]], atol=1e-12)
+
+
+def test_a_pose_csv_is_read_by_column_name(tmp_path):
+    """--points of a pose arm: columns x, y, z, qw, qx, qy, qz by name, in any order in the file."""
+    robot = load_robot("ur5-pose")
+    q = np.array([0.3, -1.1, 1.4, -0.6, 1.2, 0.4])
+    (row,) = pose_rows(robot.fk_pose(q[None]))
+    assert abs(row[3] - row[4]) > 0.1  # qw and qx differ: a swap would show
+    order = ["qz", "x", "qx", "z", "qw", "y", "qy"]
+    at = dict(zip(["x", "y", "z", "qw", "qx", "qy", "qz"], row))
+    csv = tmp_path / "poses.csv"
+    csv.write_text(",".join(order) + "\n" + ",".join(repr(float(at[c])) for c in order) + "\n")
+    out = run_cli("solve", "ur5-pose", "--points", str(csv), "--json")
+    assert out.returncode == 0, out.stderr
+    record = json.loads(out.stdout)
+    np.testing.assert_allclose([record["pose"][c] for c in at], row, atol=0)
+    angles = np.radians([c["joints_deg"] for c in record["configurations"]])
+    assert np.abs(np.angle(np.exp(1j * (angles - q)))).max(axis=1).min() < 1e-8
+
+
+def test_rotation_matrices_that_are_not_rotations_are_refused():
+    """Targets given as matrices must be rotations: a mirror (det −1) or a matrix off orthonormal
+    by more than 1e-6 is refused, not turned into the nearest rotation."""
+    from coopws.model.poses import poses_from
+
+    R = Rotation.from_euler("xyz", [30.0, -50.0, 70.0], degrees=True).as_matrix()
+    np.testing.assert_allclose(
+        poses_from([[0.3, 0.2, 0.4]], R[None])[0, 3:],
+        Rotation.from_matrix(R).as_quat()[[3, 0, 1, 2]],
+        atol=1e-15,
+    )
+    for bad in (R @ np.diag([1.0, 1.0, -1.0]), R * (1 + 1e-4)):
+        with pytest.raises(api.InputError, match="must be a rotation matrix"):
+            poses_from([[0.3, 0.2, 0.4]], bad[None])

@@ -185,3 +185,57 @@ def test_the_box_comes_from_the_robot_file_never_from_its_name():
         parse_robot(cut, "mine.toml")
     with pytest.raises(InputError, match="must be 2 pairs"):
         parse_robot(no_box.replace("planar = true", "planar = true\nbox = [[-1, 1]]"), "mine.toml")
+
+
+def test_declared_segments_are_written_in_dh_frame_k():
+    """README, "Robot-file reference": [[segments]] endpoints are in DH frame k. UR5 (standard DH)
+    at q = 0, by hand from UR's table: frame 1 at (0, 0, d1) with z1 = −y, frames 2 and 3 a2 and
+    a2 + a3 along x, so the upper arm lies 0.13585 m and the forearm 0.01615 m out along −y and the
+    last chord ends at the task point. PUMA (modified DH): frame 2 is joint 2's frame moved
+    d2 = 0.2435 along z2 = +y, so a chord from its origin along x2 ends at joint 3's origin."""
+    ur5 = load_robot("ur5")
+    d1, frames = 0.089159, ur5.body_frames(np.zeros(3))
+    ends = {
+        "1": ([0.0, 0.0, d1], [0.0, -0.13585, d1]),
+        "2": ([0.0, -0.13585, d1], [-0.425, -0.13585, d1]),
+        "3": ([-0.425, -0.01615, d1], [-0.81725, -0.01615, d1]),
+        "tool": ([-0.81725, -0.01615, d1], [-0.81725, -0.10915, d1]),
+    }
+    for label, (start, end) in ends.items():
+        segment = ur5.segment(label)
+        np.testing.assert_allclose(ur5.grasp_point(segment, 0.0, frames), start, atol=1e-12)
+        np.testing.assert_allclose(ur5.grasp_point(segment, 1.0, frames), end, atol=1e-12)
+    text = (Path(__file__).resolve().parents[1] / "coopws/data/robots/puma3.toml").read_text()
+    puma = parse_robot(
+        text + '\n[[segments]]\nlabel = "upper-arm"\nbody = 2\n'
+        "start = [0.0, 0.0, 0.0]\nend = [0.4318, 0.0, 0.0]\n",
+        "puma-declared.toml",
+    )
+    frames = puma.body_frames(np.zeros(3))
+    segment = puma.segment("upper-arm")
+    np.testing.assert_allclose(puma.grasp_point(segment, 0.0, frames), [0, 0.2435, 0], atol=1e-12)
+    np.testing.assert_allclose(
+        puma.grasp_point(segment, 1.0, frames), [0.4318, 0.2435, 0], atol=1e-12
+    )
+
+
+def test_a_box_cut_on_one_side_only_is_refused():
+    """The declared box must hold the workspace on both sides of every axis."""
+
+    def arm(box):
+        return f'convention = "standard"\nplanar = true\nbox = {box}\n' + GOOD_JOINT * 2
+
+    assert parse_robot(arm("[[-2.0, 2.0], [-2.0, 2.0]]"), "ok.toml").n == 2
+    for box in ("[[-0.5, 2.0], [-2.0, 2.0]]", "[[-2.0, 2.0], [-2.0, 0.5]]"):
+        with pytest.raises(InputError, match="does not hold the workspace"):
+            parse_robot(arm(box), "cut.toml")
+
+
+def test_equal_limits_are_a_range_of_zero_not_an_error():
+    """min_deg = max_deg is allowed (only min above max is refused): a joint with no travel."""
+    text = 'convention = "standard"\n' + GOOD_JOINT.replace(
+        "min_deg = -90.0\nmax_deg = 90.0", "min_deg = 30.0\nmax_deg = 30.0"
+    ).replace("alpha_deg = 0.0", "alpha_deg = 90.0")
+    text += GOOD_JOINT + GOOD_JOINT.replace("d = 0.0", "d = 0.2")
+    robot = parse_robot(text, "fixed-joint.toml")
+    assert (robot.joints[0].min_deg, robot.joints[0].max_deg) == (30.0, 30.0)

@@ -268,6 +268,20 @@ BASE = (
         (BASE + "hold = { nowhere = 10.0 }\n", PUMA_URDF, "hold"),
         (BASE.replace("0.4331]", "nan]"), PUMA_URDF, "tip_point"),
         (BASE + "limits = { elbow = [10.0, -10.0] }\n", PUMA_URDF, "limits.elbow"),
+        (BASE + "limits = { wrist_roll = [-10.0, 10.0] }\n", PUMA_URDF, "not one of the study"),
+        (
+            BASE.replace('["waist", "shoulder", "elbow"]', '["waist", "waist", "elbow"]'),
+            PUMA_URDF,
+            "distinct joints",
+        ),
+        (
+            BASE,
+            PUMA_URDF.replace(
+                f'lower="{math.radians(-225)!r}" upper="{math.radians(45)!r}"',
+                f'lower="{math.radians(45)!r}" upper="{math.radians(-225)!r}"',
+            ),
+            "shoulder limits: lower exceeds upper",
+        ),
         (
             BASE
             + '[[segments]]\nlabel = "x"\nbody = 4\n'
@@ -407,3 +421,71 @@ def test_example_arms_of_the_readme():
     general = load_robot(examples / "general3r.toml")
     point = general.fk(np.radians([20.0, -60.0, 120.0]))
     assert api.solve_points(general, [point]).counts.m[0] >= 1
+
+
+HELD_URDF = """<robot name="held">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/>
+  <link name="l5"/><link name="tcp"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="slide" type="prismatic"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0 0.3"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l2"/><child link="l3"/>
+    <axis xyz="0 1 0"/><limit lower="-2.5" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="twist" type="revolute"><parent link="l3"/><child link="l4"/>
+    <origin xyz="0.4 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="l4"/><child link="l5"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="tip" type="fixed"><parent link="l5"/><child link="tcp"/>
+    <origin xyz="0.3 0 0"/></joint>
+</robot>
+"""
+
+
+def test_held_joints_are_degrees_or_metres_and_limits_are_degrees(tmp_path):
+    """README, "URDF sub-chain": a held revolute joint's ``hold`` is degrees, a held prismatic
+    one's metres; ``limits`` overrides are degrees (min <= max, so equal is allowed), the others are
+    the URDF's radians converted. The task point against the URDF's chain written by hand."""
+    (tmp_path / "held.urdf").write_text(HELD_URDF)
+    (tmp_path / "held.toml").write_text(
+        'urdf = "held.urdf"\njoints = ["j1", "j2", "j3"]\ntip = "tcp"\n'
+        "hold = { slide = 0.05, twist = 30.0 }\n"
+        "limits = { j2 = [-30.0, 120.0], j3 = [45.0, 45.0] }\n"
+    )
+    robot = load_robot(tmp_path / "held.toml")
+    assert robot.held == (("slide", 0.05), ("twist", 30.0))
+    limits = [(j.min_deg, j.max_deg) for j in robot.joints]
+    np.testing.assert_allclose(limits, [np.degrees([-2, 2]), [-30, 120], [45, 45]], atol=1e-12)
+
+    def turn(axis, angle):
+        c, s = math.cos(angle), math.sin(angle)
+        i, j = [(1, 2), (2, 0), (0, 1)]["xyz".index(axis)]
+        out = np.eye(4)
+        out[i, i] = out[j, j] = c
+        out[i, j], out[j, i] = -s, s
+        return out
+
+    def move(x=0.0, z=0.0):
+        out = np.eye(4)
+        out[0, 3], out[2, 3] = x, z
+        return out
+
+    q = np.random.default_rng(9).uniform(-np.pi, np.pi, (20, 3))
+    expected = [
+        (
+            turn("z", q1)
+            @ move(z=0.3)
+            @ move(x=0.05)  # slide held at 0.05 m along x
+            @ turn("y", q2)
+            @ move(x=0.4)
+            @ turn("z", math.radians(30.0))  # twist held at 30°
+            @ move(z=0.1)
+            @ turn("y", q3)
+            @ move(x=0.3)
+        )[:3, 3]
+        for q1, q2, q3 in q
+    ]
+    np.testing.assert_allclose(robot.fk(q), expected, atol=1e-12)
