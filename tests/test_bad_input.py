@@ -87,7 +87,7 @@ CASES = [
         "csv-and-quat",
         {"p.csv": "x,y,z,qw,qx,qy,qz\n0.3,0.2,0.4,1,0,0,0\n"},
         ["solve", "ur5-pose", "--points", "p.csv", "--quat", "1", "0", "0", "0"],
-        ["coords", "not both"],
+        ["--quat", "[1.0, 0.0, 0.0, 0.0]", "not both"],
     ),
     (
         "csv-pose-not-unit",

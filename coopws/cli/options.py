@@ -72,8 +72,11 @@ def target_rows(args, robot):
         flag = "--quat" if args.quat is not None else "--rpy"
         raise InputError(flag, orientation, f"{robot.name} is a position arm: give a point only")
     if getattr(args, "points", None) is not None:
-        if args.coords or orientation is not None:
+        if args.coords:
             raise InputError("coords", args.coords, "give either a target or --points, not both")
+        if orientation is not None:
+            flag = "--quat" if args.quat is not None else "--rpy"
+            raise InputError(flag, orientation, "--points gives each row's orientation: not both")
         return read_points(args.points, robot.dim, POSE_COLUMNS if pose else None)
     if not pose:
         return api.check_points(robot, [args.coords])
