@@ -216,3 +216,38 @@ def test_an_srdf_naming_a_link_the_urdf_lacks_is_refused(tmp_path, edit, value):
     assert proc.returncode == 2 and proc.stdout == "", proc.stderr
     assert "srdf" in proc.stderr and value in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_only_the_in_limit_configurations_are_checked():
+    """``free_counts`` checks the real solutions with an in-limit representative (weight > 0):
+    elsewhere (out of the limits, not real, a target with m = 0) the verdict is None, not
+    checked. Hand-made counts: the straight arm (free) and the folded one (colliding), the
+    folded one out of the limits at target 0; target 1 holds only out-of-limit solutions."""
+    from coopws.counts.collisions import free_counts
+    from coopws.counts.multiplicity import IKCounts
+
+    up, folded = [0.0, -math.pi / 2, 0.0], [0.0, -1.27, 2.8]
+    q = np.array([[up, folded, up], [folded, up, up]])
+    real = np.array([[True, True, False], [True, True, False]])
+    weight = np.array([[1, 0, 0], [0, 0, 0]])
+    zero = np.zeros(2, dtype=np.int64)
+    counts = IKCounts(
+        weight.sum(axis=1),
+        real.sum(axis=1),
+        (real & (weight == 0)).sum(axis=1),
+        zero,
+        q,
+        real,
+        weight,
+        np.zeros((2, 3)),
+        zero,
+        np.zeros(2, dtype=bool),
+    )
+    out = free_counts(UR5, counts)
+    assert out.m_free.tolist() == [1, 0]
+    assert out.free.tolist() == [[True, None, None], [None, None, None]]
+    assert out.first.tolist() == [[None, None, None], [None, None, None]]
+    weight[0, 1] = 1  # the folded one in the limits: checked, colliding
+    out = free_counts(UR5, counts)
+    assert out.m_free.tolist() == [1, 0] and out.free[0].tolist() == [True, False, None]
+    assert out.first[0, 1] == ("shoulder_link", "wrist_2_link")

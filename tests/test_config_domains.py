@@ -132,3 +132,34 @@ def test_cli_refuses_a_bad_length_with_exit_2_and_writes_nothing(tmp_path, capsy
     key, value = (v.strip() for v in line.split("="))
     assert len(err) == 1 and key in err[0] and value in err[0], err
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_the_smallest_values_of_each_domain_are_accepted():
+    """The domains' edges are inside them (README, "Study-config reference"): a one-point grid
+    (num = 1), samples = 2, seed = 0, chunk_size = 1, maps.resolution = 2, λ = 0 and 1, a = 0
+    and 1."""
+    config = {
+        **copy.deepcopy(BASE),
+        "delta": {"start": 0.7, "stop": 1.5, "num": 1},
+        "a": [0.0, 1.0],
+        "lam": [0.0, 1.0],
+        "samples": 2,
+        "seed": 0,
+        "chunk_size": 1,
+        "maps": {"resolution": 2, "slices": []},
+    }
+    study = parse_study(config, "s.toml")
+    assert study.delta == (0.7,) and study.a == (0.0, 1.0) and study.lam == (0.0, 1.0)
+    assert (study.samples, study.seed, study.chunk_size, study.map_resolution) == (2, 0, 1, 2)
+
+
+@pytest.mark.parametrize("replicates, refused", [(1, True), (2, False)])
+def test_a_sobol_study_needs_two_replicates(replicates, refused):
+    """Sobol's standard error is the spread of the R replicate means: R = 1 has none."""
+    config = {**copy.deepcopy(BASE), "sampler": "sobol", "replicates": replicates}
+    if not refused:
+        assert parse_study(config, "s.toml").replicates == 2
+        return
+    with pytest.raises(InputError) as err:
+        parse_study(config, "s.toml")
+    assert str(err.value).startswith("s.toml: replicates") and "(got 1)" in str(err.value)

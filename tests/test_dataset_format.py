@@ -13,6 +13,7 @@ from coopws import api
 from coopws.errors import InputError
 from coopws.study.config import parse_study
 from coopws.study.dataset import load_dataset
+from coopws.study.metadata import metadata
 from coopws.study.run import precompute
 from coopws.study.schema import FORMAT_VERSION, TABLES, conform, schema_problem
 
@@ -102,3 +103,59 @@ def test_api_measure_is_the_measure_verb():
     assert set(alone) == {"W1", "samples", "box", "failed_paths"}
     assert alone["W1"] == record["W1"]
     assert np.isfinite(record["omega"]["value"])
+
+
+def test_metadata_sums_each_path_count_where_it_arises():
+    """README, "Studies": failed paths are summed in metadata.json per place (robot 1, robot 2 for
+    W∩ and for Wf, the maps), as are the singular paths and the retried targets. Chunk arrays
+    with distinct sums, one chunk of each kind."""
+    study = parse_study(TINY)
+    data = {
+        "m1": np.zeros(3, dtype=np.int64),
+        "failed1": np.array([1, 0, 2]),  # 3
+        "failed2": np.array([[[[5]]]]),  # (chunks, H, Y, D)
+        "failed_f": np.array([[[[[[7]]]]]]),  # (chunks, H, Y, D, A, G)
+        "singular1": np.array([0, 11, 0]),
+        "singular2": np.array([[[[13]]]]),
+        "singular_f": np.array([[[[[[17]]]]]]),
+        "retried1": np.array([19]),
+        "retried2": np.array([23]),
+        "retried_f": np.array([29]),
+        "paths": np.array([1000]),
+        "seconds": np.array([0.5]),
+    }
+    maps = {
+        "failed1": np.array([31, 0]),
+        "failed_cells": np.array([[37], [0]]),
+        "singular1": np.array([41, 0]),
+        "singular_cells": np.array([[0], [43]]),
+        "retried1": np.array([47]),
+        "retried_cells": np.array([53]),
+        "paths": np.array([100]),
+        "seconds": np.array([0.25]),
+    }
+    meta = metadata(study, data, maps, 2.0, {"chunks": 2, "chunks_reused": 0})
+    assert meta["failed_paths"] == {
+        "robot1": 3,
+        "robot2_wcap": 5,
+        "robot2_wf": 7,
+        "maps_robot1": 31,
+        "maps_robot2": 37,
+        "targets_retried": 19 + 23 + 29 + 47 + 53,
+    }
+    assert meta["singular_paths"] == {
+        "robot1": 11,
+        "robot2_wcap": 13,
+        "robot2_wf": 17,
+        "maps_robot1": 41,
+        "maps_robot2": 43,
+    }
+    assert meta["targets_retried"] == {
+        "robot1": 19,
+        "robot2_wcap": 23,
+        "robot2_wf": 29,
+        "maps_robot1": 47,
+        "maps_robot2": 53,
+    }
+    assert meta["paths"] == 1100 and meta["samples"] == 3
+    assert meta["timings"] == {"wall_seconds": 2.0, "chunk_seconds": 0.75}

@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 
 from coopws.report.site import build_site
+from coopws.study import feasibility
 from coopws.study.config import parse_study
 from coopws.study.dataset import load_dataset
 from coopws.study.run import precompute
@@ -201,3 +202,19 @@ def test_one_grasp_under_min_lever_is_answered_with_a_warning(verb, capsys):
             )
     assert main([verb, "planar2", *args, *grasp, "--min-lever", "-0.05"]) == 2
     assert "--min-lever" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("label", UR5["segments"])
+def test_a_grasp_exactly_min_lever_from_the_axis_is_feasible(label):
+    """A cell is infeasible when its lever arm is under ``min_lever``: at exactly ``min_lever``
+    (the oracle's lever of a grid a, equal to coopws's up to rounding, below it for segments 3 and
+    tool) it is feasible; 1 cm along the segment it is as the oracle's lever there says (the tool
+    segment runs at a constant distance from joint 3's axis)."""
+    r1 = parse_study(UR5).r1
+    for a in (0.15, 0.3, 0.45, 0.7, 0.9):
+        lever = LEVERS[label](a)
+        near = [a - 0.01, a, a + 0.01]
+        expected = [LEVERS[label](b) > lever - 1e-9 for b in near]
+        assert expected[1] and (label == "tool" or not expected[0])
+        ok = feasibility.lever_ok(r1, [label], near, lever)[:, 0]
+        assert ok.tolist() == expected, (label, a, lever)

@@ -13,8 +13,8 @@ import pandas as pd
 import pytest
 
 from coopws import api
-from coopws.counts.measures import estimate
-from coopws.counts.multiplicity import all_representatives, representatives
+from coopws.counts.measures import convergence, estimate, wcap_values
+from coopws.counts.multiplicity import all_representatives, realness, representatives
 from coopws.report.figures import omega_contour, omega_grid
 
 COOPWS = str(Path(sys.executable).with_name("coopws"))
@@ -153,3 +153,75 @@ def test_the_pages_omega_grid_is_the_stored_omega(tiny_tables, count, column, ya
     # the z baked into the page before the slider script runs
     fig = omega_contour(wf, wcap, omega, lam, count, "2", yaw, "Ω")
     np.testing.assert_allclose(np.array(fig.data[0].z), stored.to_numpy(), atol=1e-9)
+
+
+# Mistake: the realness threshold without its max(1, |x|∞) (README, Conventions: real when
+# max |Im x_i| <= 1e-8·max(1, |x|∞)), or with the max dropped below 1. Hand-made endpoints, one on
+# each side of the threshold where |x|∞ = 100 (relative: 1e-6) and where |x|∞ = 0.5 (absolute:
+# 1e-8); a NaN endpoint is not real.
+def test_the_realness_threshold_is_relative_above_one_and_absolute_below():
+    x = np.array(
+        [
+            [
+                [100.0 + 5e-7j, 0.1],
+                [100.0 + 2e-6j, 0.1],
+                [0.5 + 5e-9j, 0.2],
+                [0.5, 0.2 + 2e-8j],
+                [np.nan + 0j, 0.1],
+            ]
+        ]
+    )
+    real, imag = realness(x)
+    assert real.tolist() == [[True, False, True, False, False]]
+    np.testing.assert_array_equal(imag[0, :4], [5e-7, 2e-6, 5e-9, 2e-8])  # raw, kept for recounts
+
+
+# Mistake: W∩'s area integrand taken over W2 alone (or W1 ∪ W2). README, Conventions: |W∩| = ∫
+# over W1 ∩ W2 of m1; its area and ∫ min(m1, m2) beside it. By hand on four samples, two cells.
+def test_the_wcap_integrands_by_hand():
+    m1 = np.array([2, 0, 1, 3])
+    m2 = np.array([[0, 2], [2, 2], [1, 0], [4, 1]])
+    cap = wcap_values(m1, m2)
+    assert cap["wcap"].tolist() == [[0, 2], [0, 0], [1, 0], [3, 3]]
+    assert cap["wcap_area"].tolist() == [[0, 1], [0, 0], [1, 0], [1, 1]]
+    assert cap["wcap_min"].tolist() == [[0, 2], [0, 0], [1, 0], [3, 1]]
+    value, se = estimate(cap["wcap_area"], 16.0)
+    np.testing.assert_allclose(value, [8.0, 8.0], rtol=1e-15)  # 16 · 2/4 in both cells
+
+
+# Mistake: robot 2's reach bound tightened (``_robot2_at_grasps`` tracks only the grasp points
+# within ``robot2.reach()``, a rigorous bound, so none within it may be skipped). Robot 1 (planar2,
+# unit links) at Q = (1.5, 0): elbow angles ±acos(1/8) = ±82.8°, shoulder ∓41.4°, both in the
+# ±120° limits. Robot 2, yawed 180° at δ = 3.5 - 1e-9, grasps the tip (segment 2, a = 1) at
+# (2 - 1e-9, 0) in its own frame: stretched, its two configurations |q2| ≈ 6e-5 rad in the
+# limits. At δ = 3.5 + 1e-9 the tip is beyond robot 2's reach: nothing held.
+def test_robot2_holds_a_grasp_point_just_inside_its_reach():
+    q = np.array([[-np.arccos(0.75), np.arccos(0.125)], [np.arccos(0.75), -np.arccos(0.125)]])
+    np.testing.assert_allclose(PLANAR.fk(q), [[1.5, 0.0], [1.5, 0.0]], atol=1e-12)
+    inside = api.solve_post_failure(PLANAR, [[1.5, 0.0]], api.Grasp(3.5 - 1e-9, 1.0, "2"))
+    outside = api.solve_post_failure(PLANAR, [[1.5, 0.0]], api.Grasp(3.5 + 1e-9, 1.0, "2"))
+    assert inside.failed.tolist() == [0] and outside.failed.tolist() == [0]
+    assert inside.m1.tolist() == [2]
+    assert (inside.m_f.tolist(), inside.n_pairs.tolist()) == ([2], [4])
+    assert (outside.m_f.tolist(), outside.n_pairs.tolist()) == ([0], [0])
+
+
+# Mistake: the Sobol convergence rows labelled by the samples per replicate instead of the
+# samples used (n · R), or the MC rows off their first-n samples. README, Conventions: |W| =
+# |S|·mean m, SE |S|·std/√N (Sobol: the spread of the R replicate means), here by numpy directly.
+def test_the_convergence_rows_use_the_first_n_samples_of_each_replicate():
+    rng = np.random.default_rng(5)
+    R, per = 4, 300
+    m1 = rng.integers(0, 3, R * per)
+    replicate = np.repeat(np.arange(R), per)
+    ns, value, se = convergence(m1, 16.0, replicate, points=3)
+    assert ns.tolist() == [400, 692, 1200]  # 100, 173 and 300 of each of the 4 replicates
+    for n, v, s in zip(ns, value, se):
+        means = m1.reshape(R, per)[:, : n // R].mean(axis=1)
+        assert v == pytest.approx(16.0 * means.mean(), rel=1e-13)
+        assert s == pytest.approx(16.0 * means.std(ddof=1) / np.sqrt(R), rel=1e-12)
+    ns, value, se = convergence(m1, 16.0, points=3)
+    assert ns.tolist() == [100, 346, 1200]
+    for n, v, s in zip(ns, value, se):
+        assert v == pytest.approx(16.0 * m1[:n].mean(), rel=1e-13)
+        assert s == pytest.approx(16.0 * m1[:n].std(ddof=1) / np.sqrt(n), rel=1e-12)

@@ -31,3 +31,27 @@ def test_both_methods_give_the_same_answer_in_one_type():
         for p in dec.pairs(t) + cou.pairs(t):  # the grasp point is robot 1's P(a) = robot 2's tip
             assert np.allclose(p.grasp, api.load_robot("planar2").fk(p.q1), atol=1e-9)
     assert dec.paths(0) > 0 and cou.paths(0) > 0
+
+
+def test_a_configuration_held_by_one_helper_configuration_is_held():
+    """Held: robot 2 has at least one in-limit configuration at the grasp point (m2 >= 1). Robot 2
+    at Tx(1)·Rz(0°) holds robot 1's tip at Q = (1, 0) + 1.5·(cos 100°, sin 100°): in robot 2's
+    frame elbow ±acos(1/8) = ±82.8°, shoulder 100° ∓ 41.4° = 58.6° (in the ±120° limits) or
+    141.4° (beyond them): one configuration. Robot 1 reaches Q (|Q| = 1.652) in two, both in its
+    limits, each held once: m_f = n_pairs = 2."""
+    phi, half = np.radians(100.0), np.arccos(0.75)  # the elbow's half angle at r = 1.5
+    Q = np.array([1.0 + 1.5 * np.cos(phi), 1.5 * np.sin(phi)])
+    planar = api.load_robot("planar2")
+    one = np.array([[phi - half, 2 * half]])  # robot 2's in-limit configuration, in its frame
+    np.testing.assert_allclose(planar.fk(one)[0] + [1.0, 0.0], Q, atol=1e-12)
+    assert np.degrees(phi + half) > 120.0  # its other one is beyond joint 1's limit
+    grasp = api.Grasp(1.0, 1.0, "2", 0.0)
+    for method in ("decomposed", "coupled"):
+        res = api.solve_post_failure(planar, [Q], grasp, method)
+        assert res.failed.tolist() == [0]
+        assert (res.m1.tolist(), res.m_f.tolist(), res.n_pairs.tolist()) == ([2], [2], [2])
+        configurations = res.robot1(0)
+        assert len(configurations) == 2, method
+        assert all(c.within_limits and c.held for c in configurations), method
+        q2 = [p.q2 for p in res.pairs(0) if p.within_limits]
+        np.testing.assert_allclose(q2, [one[0], one[0]], atol=1e-9)

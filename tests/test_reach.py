@@ -146,3 +146,48 @@ def test_config_refusals():
     ]:
         with pytest.raises(InputError, match=field):
             ReachConfig(ur5, 0.3, orientations, **kwargs)
+
+
+@pytest.mark.parametrize("sampler", ["mc", "sobol"])
+def test_the_map_figures_are_voxel_means_with_their_standard_errors(sampler):
+    """``summary`` from per-voxel sums, against numpy on the poses' counts themselves: |W1| =
+    voxel³ Σ_v mean of voxel v's K counts, SE = voxel³ √(Σ_v s_v² / K) with s_v² the sample
+    variance (ddof 1); Sobol: the mean of the R replicate maps and their spread / √R; postures
+    alike."""
+    from types import SimpleNamespace
+
+    from coopws.study.reach import Grid, summary
+
+    rng = np.random.default_rng(7)
+    V, K, R = 6, 8, 2 if sampler == "sobol" else 1
+    m = rng.integers(0, 9, (V, K)).astype(float)
+    m[0] = 0.0  # a voxel reached by no pose
+    postures = np.ceil(m / 2)
+    sums = {
+        "voxels": np.arange(V),
+        "reached": (m > 0).sum(axis=1),
+        "m_sum": m.sum(axis=1),
+        "m_sq": (m * m).sum(axis=1),
+        "postures_sum": postures.sum(axis=1),
+        "postures_sq": (postures * postures).sum(axis=1),
+        "m_rep": m.reshape(V, R, K // R).sum(axis=2),
+        "postures_rep": postures.reshape(V, R, K // R).sum(axis=2),
+        "failed": np.zeros(V, dtype=np.int64),
+        "culled": np.array([0]),
+        "paths": np.array([V * K]),
+    }
+    grid = Grid(np.zeros(3), 0.5, (2, 3, 1), np.ones(V, dtype=bool))
+    config = SimpleNamespace(orientations=K, sampler=sampler, replicates=R)
+    _, figures = summary(config, grid, sums)
+    cell = 0.5**3
+    for counts, key in ((m, "w1"), (postures, "w1_postures")):
+        if sampler == "mc":
+            value = cell * counts.mean(axis=1).sum()
+            se = cell * math.sqrt((counts.var(axis=1, ddof=1) / K).sum())
+        else:
+            maps = cell * counts.reshape(V, R, K // R).mean(axis=2).sum(axis=0)
+            value, se = maps.mean(), maps.std(ddof=1) / math.sqrt(R)
+        assert figures[f"{key}_m3"] == pytest.approx(value, rel=1e-12)
+        assert figures[f"{key}_se_m3"] == pytest.approx(se, rel=1e-12)
+    assert figures["reachable_volume_m3"] == pytest.approx(5 * cell)
+    assert figures["dexterous_volume_m3"] == pytest.approx(cell * ((m > 0).sum(axis=1) == K).sum())

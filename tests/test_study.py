@@ -45,6 +45,20 @@ def test_sobol_rounds_up_and_says_so():
 
 
 @pytest.mark.parametrize(
+    "asked, replicates, samples",
+    [(1025, 4, 2048), (1024, 4, 1024), (25, 3, 48), (24, 3, 24), (3, 2, 4), (2, 2, 2)],
+)
+def test_sobol_rounds_up_never_down(asked, replicates, samples):
+    """README, "Study-config reference": Sobol rounds N up to R × a power of 2, the least one
+    holding at least N samples (1025 / 4 = 256.25 per replicate: 512, not 256)."""
+    study = parse_study({**SMALL, "sampler": "sobol", "replicates": replicates, "samples": asked})
+    assert study.samples == samples >= asked
+    assert any("rounded up" in n for n in study.notes) == (samples != asked)
+    _, replicate = sample_points(study)
+    assert np.bincount(replicate).tolist() == [samples // replicates] * replicates
+
+
+@pytest.mark.parametrize(
     "change, needle",
     [
         ({"delta": []}, "delta"),
@@ -86,6 +100,16 @@ def test_the_dataset_name_follows_the_numerics_code(tmp_path):
     )
     assert code_digest(tmp_path / "docs") == code_digest(package) != code_digest(tmp_path / "code")
     assert parse_study(SMALL).content()["numerics"]["code"] == code_digest(package)
+
+
+def test_the_sampling_volume_is_the_boxs_product_of_edges():
+    """|S| in |W| = |S|·mean m: the box's area (planar) or volume (spatial), m² or m³."""
+    assert parse_study(SMALL).volume == pytest.approx(16.0, rel=1e-15)
+    box = [[-1.0, 1.2], [-1.1, 1.0], [-0.9, 1.3]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        study = parse_study({**SMALL, "robot1": "puma3", "box": box, "segments": ["2"], "maps": {}})
+    assert study.volume == pytest.approx(2.2 * 2.1 * 2.2, rel=1e-14)
 
 
 def test_the_workspace_check_respects_joint_limits():
