@@ -34,10 +34,10 @@ lint: $(STAMP)  ## ruff's lint and format check (part of make test)
 # a process per core, a test file per process: a new system's kernels compile on one core, so the
 # suite's cold start is mostly compilation that the cores can share
 test: $(STAMP) lint chromium  ## the whole suite (what CI runs): lint, then every test
-	$(BIN)/python -m pytest -q -ra -n auto --dist loadfile --durations=30
+	$(BIN)/python -m pytest -q -ra -n auto --dist loadfile --no-loadscope-reorder --durations=30
 
 test-fast: $(STAMP)  ## the quick loop: everything not marked slow or browser
-	$(BIN)/python -m pytest -q -ra -n auto --dist loadfile -m "not slow and not browser"
+	$(BIN)/python -m pytest -q -ra -n auto --dist loadfile --no-loadscope-reorder -m "not slow and not browser"
 
 bench: $(STAMP)  ## benchmark figures (µs per path, samples/s, study times, peak memory); FULL=1 adds the PUMA study
 	FULL=$(FULL) $(BIN)/python -m benchmarks.run

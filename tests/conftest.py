@@ -3,3 +3,35 @@ import tempfile
 
 # One kernel/start cache for the whole test session, outside the user's ~/.cache.
 os.environ.setdefault("COOPWS_CACHE", os.path.join(tempfile.gettempdir(), "coopws-test-cache"))
+
+# `make test` hands whole files to its two workers in collection order (--no-loadscope-reorder):
+# the heaviest first, so that none of them starts last and runs alone while the other worker idles.
+# The order is a cold clean-clone run's per-file seconds (--durations=0; BENCHMARKS.md, session 14);
+# files not listed follow in their usual order.
+HEAVIEST_FIRST = (
+    "test_pose.py",
+    "test_readme.py",
+    "test_solver.py",
+    "test_site.py",
+    "test_study.py",
+    "test_meshes.py",
+    "test_pose_coupled.py",
+    "test_pose_study.py",
+    "test_general_arms.py",
+    "test_cli.py",
+    "test_viewer.py",
+    "test_urdf_pose.py",
+    "test_urdf.py",
+    "test_cluster.py",
+    "test_mistakes.py",
+    "test_real_arms.py",
+    "test_helpers.py",
+    "test_reach_bound.py",
+    "test_lanes.py",
+    "test_shared_kernels.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(HEAVIEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep order
