@@ -3,6 +3,8 @@ import os
 import subprocess
 import sys
 import textwrap
+from functools import partial
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -224,6 +226,26 @@ def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_
     assert all(v == 0 for misses in second.values() for v in misses)
     assert first["aside"] == [0] * 3
     assert first["here"][0] > 0 and sum(first["here"][1:]) > 0
+
+
+def test_make_install_compiles_the_shared_trackers_into_numbas_cache(tmp_path):
+    """``make install`` runs ``compile_trackers``; after it, a new process finds the lane tracker
+    and the scalar tracker in numba's cache and compiles neither."""
+    makefile = (Path(__file__).parent.parent / "Makefile").read_text()
+    assert "compile_trackers()" in makefile.split("install: $(STAMP)")[0]
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    run = partial(subprocess.run, env=env, capture_output=True, text=True, check=True)
+    run([sys.executable, "-c", "from coopws.numerics import tracking; tracking.compile_trackers()"])
+    script = textwrap.dedent("""
+        import json
+        from coopws.numerics import lanes, tracker
+        tracker.track_range.compile(tracker.TRACK_RANGE_SIG)
+        functions = [lanes.track_lanes_range, lanes.track_lanes, tracker.track_range]
+        print(json.dumps([(sum(f.stats.cache_misses.values()), sum(f.stats.cache_hits.values()))
+                          for f in functions]))
+    """)
+    stats = json.loads(run([sys.executable, "-c", script]).stdout.splitlines()[-1])
+    assert all(misses == 0 and hits > 0 for misses, hits in stats)
 
 
 def test_a_witness_start_that_falls_short_is_completed_by_a_total_degree_run(monkeypatch):

@@ -16,7 +16,7 @@ from numba.experimental.function_type import _get_wrapper_address
 from .kernel_runtime import CHORD_SIG, ENDPOINT_SIG, LANE_SIG, NEWTON_SIG
 from .kernels import Homotopy, Steps
 from .threads import over_ranges
-from .tracker import INFO_FIELDS, TrackerOptions, refine_range, track_range
+from .tracker import INFO_FIELDS, TRACK_RANGE_SIG, TrackerOptions, refine_range, track_range
 
 PATH_GRAIN = 64  # paths per thread at least: about 0.1 ms of work, twice a thread's hand-off
 
@@ -118,3 +118,11 @@ def refine(
             grain=PATH_GRAIN,
         )
     return x, info
+
+
+def compile_trackers() -> None:
+    """Compile the trackers every system shares, the lane tracker and the scalar one, into numba's
+    cache (``make install`` does): a new arm's first use then compiles only its own kernels."""
+    from . import lanes  # noqa: F401 (its functions compile at its import)
+
+    track_range.compile(TRACK_RANGE_SIG)
