@@ -106,14 +106,16 @@ def _compile(module, prefix: str, reverse: bool = False) -> int:
 
 def compile_aside(path: Path, from_witness: bool, from_the_end: bool = False) -> None:
     """The helper's share of a first use (``start.prepare_first_use``), compiled into numba's cache:
-    for a start from a witness, the parameter homotopy's functions of the module at ``path`` from
-    the last one back (the first process compiles them from the first on); for a total-degree
-    start, the total-degree functions. ``from_the_end``: the same share from the other end, as the
-    first process takes over what the helper has not finished (each loads from the cache what the
-    other has finished)."""
+    for a total-degree start the total-degree functions of the module at ``path``, then (for
+    either start) the parameter homotopy's from the last one back, while the first process compiles
+    those from the first on. ``from_the_end``: the first process's turn once its own are done, the
+    total-degree functions from the other end (each process loads from the cache what the other has
+    finished)."""
     module = _import_kernels(Path(path))
-    if from_witness or not _compile(module, "total_degree_", reverse=from_the_end):
-        _compile(module, "param_", reverse=not from_the_end)
+    if not from_witness:
+        _compile(module, "total_degree_", reverse=from_the_end)
+    if not from_the_end:
+        _compile(module, "param_", reverse=True)
 
 
 def write_kernels(system: PolynomialSystem) -> Path:

@@ -227,11 +227,11 @@ HELPER_TIMEOUT_S = 600
 
 def prepare_first_use(system: PolynomialSystem) -> None:
     """Compile what a first use of ``system`` needs on two cores: a helper process compiles into
-    numba's cache the lane tracker, then for a system that starts from its witness the parameter
-    homotopy's functions from the last one back, or else the total-degree functions
+    numba's cache the lane tracker (unless ``make install`` put it there), then for a total-degree
+    start the total-degree functions, then the parameter homotopy's from the last one back
     (``kernels.compile_aside``); this process meanwhile the parameter homotopy's from the first on
     and, for a total-degree start or a homotopy without lane steps, the scalar tracker. Then it
-    waits for the lane tracker, takes what is left of the helper's share from the other end
+    waits for the lane tracker, takes what is left of the total-degree functions from the other end
     (loading from the cache what the helper has finished) and stops the helper. Only for a system
     whose kernels are not written yet."""
     if kernel_path(system).exists():
