@@ -3,6 +3,8 @@ checked as files and in headless Chromium."""
 
 from __future__ import annotations
 
+import base64
+import json
 import re
 import shutil
 import subprocess
@@ -832,3 +834,246 @@ def test_a_preview_draws_the_surfaces_and_markers_in_their_colours():
     assert previewable(fig) and not previewable(go.Figure([go.Mesh3d(x=[0], y=[0], z=[0])]))
     assert not previewable(go.Figure())
     assert not previewable(go.Figure([go.Scatter3d(x=[0, 1], y=[0, 1], z=[0, 1], mode="lines")]))
+
+
+# ---- what each number on the pages is -----------------------------------------------------------
+def _decoded(value) -> np.ndarray:
+    """A spec array as numbers: a JSON list, or plotly's typed array {dtype, bdata[, shape]}."""
+    if isinstance(value, dict):
+        flat = np.frombuffer(base64.b64decode(value["bdata"]), dtype=np.dtype(value["dtype"]))
+        shape = value.get("shape")
+        if shape is not None:
+            shape = [int(v) for v in str(shape).split(",")] if isinstance(shape, str) else shape
+            flat = flat.reshape(shape)
+        return flat.astype(float)
+    return np.asarray(value, dtype=float)
+
+
+def _table_rows(html: str, fid: str) -> list[list[str]]:
+    """The body rows (cell texts) of the page's table whose data file is ``data/<fid>.csv``."""
+    tables = re.findall(
+        r"<table>((?:(?!<table>).)*?)</table>\s*<p class=\"downloads\">Data: "
+        rf'<a href="data/{re.escape(fid)}\.csv"',
+        html,
+        flags=re.S,
+    )
+    assert len(tables) == 1, fid
+    body = re.search(r"<tbody>(.*?)</tbody>", tables[0], flags=re.S).group(1)
+    return [
+        [unescape(c) for c in re.findall(r"<td>(.*?)</td>", row)]
+        for row in re.findall(r"<tr>(.*?)</tr>", body, flags=re.S)
+    ]
+
+
+def _dataset(site, name: str) -> Path:
+    return next(d for d in site["datasets"] if d.name.startswith(f"{name}-"))
+
+
+def test_wcap_error_bars_are_2_se_and_the_convergence_band_1_96_se(site):
+    """|W∩|(δ): each definition's points are the wcap table's values with error bars of 2 SE (the
+    caption's ±2 SE), |W1| its line; |W1| against N: the estimate and a band of ±1.96 SE, all read
+    from the parquet files."""
+    for study in ("planar2", "puma"):
+        directory = _dataset(site, study)
+        wcap = pd.read_parquet(directory / "wcap.parquet")
+        conv = pd.read_parquet(directory / "convergence.parquet")
+        html = (site["out"] / f"{study}-measures.html").read_text(encoding="utf-8")
+        spec = _spec(html, f"{study}-wcap")
+        names = {
+            "|W∩| (multiplicity-weighted)": "wcap",
+            "|W∩| as an area/volume": "wcap_area",
+            "|W∩| with min(m1, m2)": "wcap_min",
+        }
+        traces = {tr["name"]: tr for tr in spec["data"]}
+        assert set(traces) == set(names)
+        for name, col in names.items():
+            tr = traces[name]
+            np.testing.assert_allclose(_decoded(tr["x"]), wcap["delta"], rtol=1e-12)
+            np.testing.assert_allclose(_decoded(tr["y"]), wcap[col], rtol=1e-12)
+            bars = _decoded(tr["error_y"]["array"])
+            np.testing.assert_allclose(bars, 2 * wcap[f"{col}_se"], rtol=1e-12)
+            assert (bars > 0).any(), name
+        (line,) = spec["layout"]["shapes"]
+        assert line["y0"] == line["y1"] == pytest.approx(wcap["W1"].iloc[0], rel=1e-12)
+        spec = _spec(html, f"{study}-convergence")
+        band, estimate = spec["data"][:2]
+        w, se = conv["W1"].to_numpy(), conv["W1_se"].to_numpy()
+        np.testing.assert_allclose(_decoded(estimate["y"]), w, rtol=1e-12)
+        np.testing.assert_allclose(_decoded(estimate["customdata"]), se, rtol=1e-12)
+        np.testing.assert_allclose(
+            _decoded(band["y"]), np.concatenate([w + 1.96 * se, (w - 1.96 * se)[::-1]]), rtol=1e-12
+        )
+        np.testing.assert_allclose(
+            _decoded(band["x"]), np.concatenate([conv["n"], conv["n"][::-1]]), rtol=0
+        )
+
+
+def test_the_overview_states_each_optimum_with_its_se_and_ties(site):
+    """The overview's headline table: per optimum row of the dataset, its δ*, a*, then Ω ± SE (the
+    value first, to 4 digits; the SE to 2) and the number of cells tied."""
+    html = (site["out"] / "index.html").read_text(encoding="utf-8")
+    for study in ("planar2", "puma"):
+        opt = pd.read_parquet(_dataset(site, study) / "optimum.parquet")
+        rows = _table_rows(html, f"{study}-optimum")
+        shown = {tuple(r) for r in rows}
+        assert len(opt) > 0
+        for _, r in opt.iterrows():
+            lam = {0.0: "0", 1.0: "1"}.get(r["lam"], "1/3")
+            want = (
+                r["count"],
+                r["segment"],
+                lam,
+                f"{r['yaw2']:g}",
+                f"{r['delta']:.4g}",
+                f"{r['a']:.4g}",
+                f"{r['omega']:.4g} ± {r['omega_se']:.2g}",
+                str(int(r["n_tied"])),
+            )
+            assert want in shown, (study, want)
+
+
+def test_the_lambda_sliders_carry_the_stored_optimum_and_ties(site):
+    """Each Ω map's slider payload holds, per stored λ, the dataset's optimum (δ*, a*, Ω, SE) and
+    exactly the omega table's tied cells of that map, so the marks at a stored λ are the
+    dataset's."""
+    checked = 0
+    for study in ("planar2", "arms"):
+        omega = pd.read_parquet(_dataset(site, study) / "omega.parquet")
+        html = (site["out"] / f"{study}-omega.html").read_text(encoding="utf-8")
+        payloads = re.findall(
+            r'<script type="application/json" class="omega-data" data-fig="([^"]+)">(.*?)</script>',
+            html,
+        )
+        assert payloads
+        for fid, text in payloads:
+            count, seg, helper = re.fullmatch(
+                rf"{study}-omega-(held|pairs)-seg(.+?)(?:-r2(.+))?", fid
+            ).groups()
+            cells = omega[(omega["count"] == count) & (omega["segment"] == seg)]
+            if helper is not None:
+                cells = cells[cells["robot2"] == helper]
+            for stored in json.loads(text)["stored"]:
+                at = cells[np.isclose(cells["lam"], stored["lam"], atol=1e-12)]
+                tied = at[at["tied"]]
+                assert 0 < len(tied) < len(at) or len(at) <= 2, (fid, stored["lam"])
+                assert sorted(zip(stored["tied_delta"], stored["tied_a"])) == sorted(
+                    zip(tied["delta"], tied["a"])
+                ), (fid, stored["lam"])
+                assert stored["n_tied"] == len(tied)
+                (best,) = at[at["is_optimum"]].itertuples()
+                assert stored["best"] == [best.delta, best.a, best.omega, best.omega_se]
+                checked += 1
+    assert checked >= 12
+
+
+def test_the_helpers_table_says_which_helpers_tie_with_the_best(site):
+    """The helpers page: per segment and λ the helpers in rank order, each with its optimum Ω ± SE
+    and cell, "best" for rank 1 and then "yes"/"no" as the dataset's helper_tied says, and its
+    pair count's optimum and rank beside it."""
+    opt = pd.read_parquet(_dataset(site, "arms") / "optimum.parquet")
+    html = (site["out"] / "arms-helpers.html").read_text(encoding="utf-8")
+    seen = set()
+    for seg in ("3", "tool"):
+        rows = _table_rows(html, f"arms-helpers-seg{seg}")
+        held = opt[(opt["count"] == "held") & (opt["segment"] == seg)]
+        assert len(rows) == len(held) == 6
+        for row in rows:
+            lam = {"0": 0.0, "1/3": 1 / 3, "1": 1.0}[row[0]]
+            at = held[np.isclose(held["lam"], lam) & (held["robot2"] == row[2])]
+            (r,) = at.itertuples()
+            (p,) = opt[
+                (opt["count"] == "pairs")
+                & (opt["segment"] == seg)
+                & np.isclose(opt["lam"], lam)
+                & (opt["robot2"] == row[2])
+            ].itertuples()
+            tied = "best" if r.helper_rank == 1 else ("yes" if r.helper_tied else "no")
+            seen.add(tied)
+            assert row == [
+                row[0],
+                str(r.helper_rank),
+                r.robot2,
+                f"{r.omega:.4g} ± {r.omega_se:.2g}",
+                f"{r.delta:.4g}",
+                f"{r.a:.4g}",
+                f"{r.yaw2:g}",
+                tied,
+                f"{p.omega:.4g} ± {p.omega_se:.2g}",
+                str(p.helper_rank),
+            ]
+        ranks = [int(row[1]) for row in rows]
+        assert ranks == [1, 2] * 3
+    assert seen == {"best", "yes", "no"}
+
+
+def _rows_after(html: str, header: str) -> list[list[str]]:
+    """The body rows of the page's table whose header row starts with ``header``."""
+    start = html.index(header)
+    body = re.search(r"<tbody>(.*?)</tbody>", html[start:], flags=re.S).group(1)
+    return [
+        [unescape(c) for c in re.findall(r"<td>(.*?)</td>", row)]
+        for row in re.findall(r"<tr>(.*?)</tr>", body, flags=re.S)
+    ]
+
+
+def test_the_method_page_counts_each_kind_of_path_where_it_arises(site):
+    """The method page's failed-path tables: per place, metadata.json's failed paths, singular
+    endpoints and retried targets in their own columns; per map, the maps table's sums and the
+    number of points with a failed path or a singular endpoint (the points the maps mark)."""
+    places = ["robot1", "robot2_wcap", "robot2_wf", "maps_robot1", "maps_robot2"]
+    seen = 0
+    for study in ("planar2", "puma", "arms"):
+        directory = _dataset(site, study)
+        meta = json.loads((directory / "metadata.json").read_text())
+        html = (site["out"] / f"{study}-method.html").read_text(encoding="utf-8")
+        rows = _rows_after(html, "<th>table</th><th>where</th>")
+        assert [r[0] for r in rows] == ["samples", "wcap", "wf", "maps", "maps", ""]
+        for row, key in zip(rows, places):
+            want = [meta["failed_paths"][key], meta["singular_paths"][key]]
+            assert row[2:] == [str(v) for v in [*want, meta["targets_retried"][key]]], (study, key)
+        assert rows[-1][2] == str(meta["paths"])
+        maps = pd.read_parquet(directory / "maps.parquet")
+        per_map = _table_rows(html, f"{study}-failed-maps")
+        groups = maps.groupby(["kind", "cell", "plane"], sort=False)
+        assert len(per_map) == groups.ngroups
+        for row, ((kind, cell, plane), g) in zip(per_map, groups):
+            assert row == [
+                kind,
+                str(cell),
+                plane,
+                str(g["failed_paths"].sum()),
+                str(g["singular_paths"].sum()),
+                str((g["failed_paths"] > 0).sum()),
+                str((g["singular_paths"] > 0).sum()),
+            ], (study, kind, cell, plane)
+            seen += int(row[4]) > 0
+        wf = pd.read_parquet(directory / "wf.parquet")
+        per_case = _table_rows(html, f"{study}-failed-paths")
+        cases = wf.groupby(["robot2", "segment"], sort=False)
+        assert [r[:2] for r in per_case] == [list(k) for k, _ in cases]
+        for row, (_, g) in zip(per_case, cases):
+            assert row[2:] == [str(g["failed_paths"].sum()), str(g["singular_paths"].sum())]
+    assert seen > 0  # the planar origin's singular endpoints
+
+
+def test_a_map_marks_real_but_outside_limits_only_where_no_configuration_is_in_limits(site):
+    """The magenta category of a W1 map: exactly the points of the maps table with m1 = 0 and
+    out1 > 0; a point with an in-limit configuration keeps its count's colour even when other
+    solutions lie outside the limits."""
+    maps = pd.read_parquet(_dataset(site, "planar2") / "maps.parquet")
+    w1 = maps[maps["kind"] == "W1"]
+    html = (site["out"] / "planar2-maps.html").read_text(encoding="utf-8")
+    (fid,) = [f for f in re.findall(r'data-fig="(planar2-map-w1-[^"]+)"', html)]
+    spec = _spec(html, fid)
+    heat = {tr["name"]: tr for tr in spec["data"] if tr["type"] == "heatmap"}
+    outside, counts = heat["real, outside limits"], heat["m1"]
+    marked = ~np.isnan(_decoded(outside["z"]))
+    shown = _decoded(counts["z"])
+    grid = np.zeros(marked.shape, bool)
+    want = (w1["m1"] == 0) & (w1["out1"] > 0)
+    grid[w1["j"][want], w1["i"][want]] = True
+    assert want.sum() > 0 and ((w1["m1"] > 0) & (w1["out1"] > 0)).sum() > 0
+    np.testing.assert_array_equal(marked, grid)
+    both = (w1["m1"] > 0) & (w1["out1"] > 0) & (w1["failed_paths"] == 0)
+    both &= w1["singular_paths"] == 0
+    np.testing.assert_array_equal(shown[w1["j"][both], w1["i"][both]], w1["m1"][both])

@@ -8,6 +8,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from coopws import api
@@ -19,6 +20,7 @@ from coopws.study.config import code_digest, parse_study, sample_points
 from coopws.study.dataset import load_dataset
 from coopws.study.run import precompute
 
+from . import oracles
 from .support import COOPWS, KILL_BEFORE_RENAME, SMALL, assert_same_dataset, study_toml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -516,3 +518,111 @@ def test_puma_optimum_for_lambda_one_third(tmp_path):
     opt = tables["optimum"].set_index("count")
     assert 0.6 <= opt.loc["held", "delta"] <= 1.1 and opt.loc["held", "a"] < 0.5
     assert opt.loc["pairs", "a"] == 1.0 and opt.loc["pairs", "delta"] <= 0.36
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"seed": 4},
+        {"samples": 1201},
+        {"box": [[-2, 2], [-2, 2.5]]},
+        {"delta": [0.276, 2.936]},
+        {"a": [0.076, 0.406]},
+        {"segments": ["2"]},
+        {"lam": [0.0, 1.0]},
+        {"yaw2_deg": 90.0},
+        {"sampler": "sobol"},
+        {"maps": {"resolution": 13, "cells": [{"delta": 1.87, "a": 1.0, "segment": "1"}]}},
+        {"maps": {"resolution": 11, "cells": [{"delta": 1.87, "a": 0.5, "segment": "1"}]}},
+    ],
+)
+def test_the_dataset_name_follows_every_field_that_determines_the_content(change):
+    """Two studies that differ in one field that changes the tables (seed, N, box, grids, λ, ψ,
+    sampler, maps) write two datasets: a rerun of the other never reuses the chunks."""
+    base = parse_study(SMALL)
+    other = parse_study({**SMALL, **change})
+    assert other.dataset_name != base.dataset_name
+    assert other.dataset_name.startswith("tiny-")
+    assert parse_study(dict(SMALL)).dataset_name == base.dataset_name  # and it is repeatable
+
+
+def test_the_dataset_name_follows_the_robot_model_not_its_file_name(tmp_path):
+    """A robot file edited in place (another link length, the same name and path) names another
+    dataset, as robot 1 (helped by the built-in planar2) and as robot 2; the same model written
+    again keeps the name."""
+    text = (ROOT / "coopws" / "data" / "robots" / "planar2.toml").read_text()
+    assert text.count("a = 1.0") >= 1
+    arm = tmp_path / "arm.toml"
+    arm.write_text(text)
+    study = {**SMALL, "robot1": "arm.toml", "robot2": "planar2"}
+    first = parse_study(study, "s.toml", tmp_path).dataset_name
+    arm.write_text(text)
+    assert parse_study(study, "s.toml", tmp_path).dataset_name == first
+    arm.write_text(text.replace("a = 1.0", "a = 0.95", 1))
+    assert parse_study(study, "s.toml", tmp_path).dataset_name != first
+    arm.write_text(text)
+    helper = tmp_path / "helper.toml"
+    helper.write_text(text.replace("a = 1.0", "a = 0.95", 1))
+    with_helper = parse_study({**study, "robot2": "helper.toml"}, "s.toml", tmp_path)
+    helper.write_text(text)
+    same_helper = parse_study({**study, "robot2": "helper.toml"}, "s.toml", tmp_path)
+    assert with_helper.dataset_name != same_helper.dataset_name
+
+
+def test_the_samples_table_holds_each_chunk_at_its_own_points(resumable):
+    """24 chunks of 50: row i of samples.parquet holds chunk i // 50's count of sample i (the chunks
+    read by index, whatever order the directory lists them in), and that count is the closed-form
+    planar IK's in-limit solutions at the row's (x, y)."""
+    _, reference = resumable
+    samples = pd.read_parquet(reference / "samples.parquet")
+    chunks = [np.load(reference / "chunks" / f"samples_{k:05d}.npz") for k in range(24)]
+    assert not (reference / "chunks" / "samples_00024.npz").exists()
+    for column in ("m1", "out1", "failed1"):
+        np.testing.assert_array_equal(
+            samples[column].to_numpy(), np.concatenate([c[column] for c in chunks]), column
+        )
+    points = samples[["x", "y"]].to_numpy()
+    q, margin = oracles.planar2(points)
+    m = oracles.in_limits(q, [(-120.0, 120.0)] * 2).sum(axis=1)
+    clear = margin > 1e-6
+    assert clear.sum() > 1100
+    np.testing.assert_array_equal(samples["m1"].to_numpy()[clear], m[clear])
+
+
+def test_query_lists_exactly_the_tied_cells_and_the_grid(capsys, resumable):
+    """`coopws query --json`: per (segment, λ) the optimum row of optimum.parquet, its ties the
+    omega rows marked tied (no more, no fewer) and its grid every cell of that segment and λ."""
+    from coopws.cli import main as cli
+
+    _, reference = resumable
+    omega = pd.read_parquet(reference / "omega.parquet")
+    optimum = pd.read_parquet(reference / "optimum.parquet")
+    capsys.readouterr()
+    assert cli.main(["query", str(reference), "--json"]) == 0
+    records = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    held = optimum[optimum["count"] == "held"]
+    assert len(records) == len(held) == 2 * 3
+    partial = 0
+    for r in records:
+        cells = omega[
+            (omega["count"] == "held")
+            & (omega["segment"] == r["segment"])
+            & np.isclose(omega["lam"], r["lam"], atol=1e-12)
+        ]
+        (row,) = held[
+            (held["segment"] == r["segment"]) & np.isclose(held["lam"], r["lam"], atol=1e-12)
+        ].itertuples()
+        assert (r["delta"], r["a"], r["omega"], r["omega_se"]) == (
+            row.delta,
+            row.a,
+            row.omega,
+            row.omega_se,
+        )
+        tied = cells[cells["tied"]]
+        assert sorted((t["delta"], t["a"]) for t in r["tied"]) == sorted(
+            zip(tied["delta"], tied["a"])
+        )
+        assert (row.delta, row.a) in {(t["delta"], t["a"]) for t in r["tied"]}
+        assert len(r["grid"]) == len(cells) == 9
+        partial += len(tied) < len(cells)
+    assert partial > 0

@@ -576,3 +576,71 @@ def test_headless_chromium_connects_without_console_errors(case):
         app.stop()
     assert problems == []
     assert port_is_free(port)
+
+
+def test_the_study_cloud_colours_each_sample_by_its_own_m1(planar_study):
+    """Unreachable samples (m1 = 0) grey, m1 = 1 blue, m1 = 2 green, and from 8 up cyan, as the
+    legend says; each colour read against samples.parquet's m1, not the viewer's palette."""
+    import pandas as pd
+
+    m1 = pd.read_parquet(planar_study / "samples.parquet")["m1"].to_numpy()
+    assert {0, 1, 2} <= set(m1.tolist())
+    with viewer.ViewerApp("planar2", (1.0, 0.5), None, study=planar_study, port=0) as app:
+        colours = np.asarray(app.nodes["/study"].colors)
+        legend = app.gui_study.content
+    want = {0: (190, 190, 190), 1: (31, 119, 180), 2: (44, 160, 44)}
+    for m, rgb in want.items():
+        assert (colours[m1 == m] == rgb).all(), m
+    assert "0 grey, 1 blue, 2 green" in legend and "8+ cyan" in legend
+    many = viewer_scene.multiplicity_rgb(np.array([0, 8, 9, 40]))
+    assert many.tolist() == [[190, 190, 190], [23, 190, 207], [23, 190, 207], [23, 190, 207]]
+
+
+def test_the_selected_configuration_is_drawn_solid_with_its_own_grasp_point(capsys, puma_pair):
+    """Selecting configuration i draws its two arms (not the first's) as the solid sticks, and P
+    where its robot-1 angles put the grasp point (the oracle's FK), for every i."""
+    app = puma_pair
+    record = solve_json(capsys, "puma3", *PUMA_Q, *failure_args(PUMA_CASE))
+    entries = record["configurations"]
+    grasps = [
+        oracles.grasp_point("puma3", np.radians(e["joints_deg"]), PUMA_CASE[2], PUMA_CASE[1])
+        for e in entries
+    ]
+    assert len(entries) >= 2 and np.ptp(np.array(grasps), axis=0).max() > 0.05
+    for i in reversed(range(len(entries))):
+        app.select(i)
+        assert app.selected_index() == i
+        np.testing.assert_allclose(app.nodes["/points/P"].position, grasps[i], atol=1e-6)
+        solid = np.asarray(app.nodes["/arms/links"].batched_positions, dtype=float)
+        want = expected_midpoints(load_robot("puma3"), entries[i], PUMA_CASE)
+        np.testing.assert_allclose(solid, want, atol=1e-5)
+        np.testing.assert_allclose(app.nodes["/points/Q"].position, PUMA_Q, atol=1e-9)
+
+
+def test_the_box_bounds_count_as_inside_and_a_hair_beyond_is_refused():
+    """The viewer's box check: every corner of the box is inside, 1 µm beyond any face is refused
+    with the box named."""
+    box = np.array([[-0.9, 0.9], [-0.5, 0.7], [0.0, 1.2]])
+    for corner in np.array(np.meshgrid(*box)).reshape(3, -1).T:
+        viewer_scene.check_in_box(corner, box)
+    for axis in range(3):
+        for side, step in ((0, -1e-6), (1, 1e-6)):
+            point = box.mean(axis=1)
+            point[axis] = box[axis, side] + step
+            with pytest.raises(InputError, match=r"outside the box \[-0.9, 0.9\]"):
+                viewer_scene.check_in_box(point, box)
+
+
+def test_the_configuration_labels_name_the_arm_outside_its_limits():
+    """The selector says which robot is outside its limits (robot 1, robot 2, both) and which
+    in-limit configuration collides."""
+    q = np.zeros(3)
+    label = viewer_scene.config_label
+    conf = viewer_scene.Configuration
+    assert label(0, conf(q, True)) == "1: in limits"
+    assert label(1, conf(q, False)) == "2: outside limits"
+    assert label(2, conf(q, False, q, True)) == "3: outside (robot 1)"
+    assert label(3, conf(q, True, q, False)) == "4: outside (robot 2)"
+    assert label(4, conf(q, False, q, False)) == "5: outside (both robots)"
+    assert label(5, conf(q, True, q, True)) == "6: in limits"
+    assert label(6, conf(q, True, q, True, collision_free=False)) == "7: in limits, collides"
