@@ -17,9 +17,10 @@ import pytest
 from coopws import api
 from coopws.cli.main import main
 from coopws.counts.multiplicity import beyond_reach
+from coopws.numerics.endgame import singular_endgame
 from coopws.numerics.solve import Solver, SolveResult
 from coopws.numerics.systems import ik_system
-from coopws.numerics.tracker import ReturnCode, TrackerOptions
+from coopws.numerics.tracker import ReturnCode, TrackerOptions, _at_infinity, _growth
 
 from . import oracles
 
@@ -170,6 +171,17 @@ def test_a_path_at_infinity_beside_finite_endpoints_is_a_failure():
     assert result.failed.tolist() == [0, 1, 2] and result.singular.tolist() == [0, 0, 1]
 
 
+def test_far_away_paths_and_empty_targets_are_not_failures():
+    """FAR_AWAY is neither a failure nor singular; a target with no paths at all is not one
+    without finite solutions."""
+    far, ok, sing = ReturnCode.FAR_AWAY, ReturnCode.SUCCESS, ReturnCode.SINGULAR
+    result = _result([[far, ok, far, ok], [far, far, sing, ReturnCode.MIN_STEP]])
+    assert result.failed.tolist() == [0, 1] and result.singular.tolist() == [0, 1]
+    assert result.no_finite.tolist() == [False, False]
+    empty = _result(np.zeros((2, 0), dtype=np.int64))
+    assert empty.no_finite.tolist() == [False, False] and empty.failed.tolist() == [0, 0]
+
+
 def test_a_target_with_a_path_at_infinity_is_retried():
     """A diverging path at a target with finite solutions is retried from the second start, like
     every failure (here the first pass's path 0 is made to end AT_INFINITY)."""
@@ -188,6 +200,88 @@ def test_a_target_with_a_path_at_infinity_is_retried():
     result = solver.solve([[0.4, 0.2, 0.3]])
     assert result.retried.tolist() == [True]
     assert (result.codes == ReturnCode.SUCCESS).all() and result.failed.tolist() == [0]
+
+
+def _history(ts, norm):
+    """The growth test's history along accepted steps at ``ts`` with |x| = norm(1 - t)."""
+    opts = TrackerOptions().as_array()
+    state = (1.0, 1.0, 0.0, 1.0, 0.0)
+    states = []
+    for t in ts:
+        state = _growth(t, norm(1.0 - t), *state, opts)
+        states.append(state)
+    return states, opts
+
+
+def test_the_growth_test_checkpoints_and_counts_agreeing_rates():
+    """A checkpoint is the first step with 1 - t <= 0.6 (1 - t at the last one); its rate is
+    log(n / n_c) / log(s_c / s); agreeing rates (within growth_tol) extend the run, another
+    rate starts a new one at the last checkpoint."""
+    states, opts = _history([0.3, 0.4], lambda s: s**-2)
+    assert states[0] == (1.0, 1.0, 0.0, 1.0, 0.0)  # 0.7 > 0.6: no checkpoint
+    s, n, rate, s_run, streak = states[1]
+    assert (s, n, s_run, streak) == (pytest.approx(0.6), pytest.approx(0.6**-2), 1.0, 0.0)
+    assert rate == pytest.approx(2.0)
+    ts = 1.0 - 0.5 ** np.arange(1, 14)  # s halves: every step a checkpoint
+    states, opts = _history(ts, lambda s: 3.0 * s**-2)
+    assert [st[4] for st in states[:4]] == [0.0, 0.0, 1.0, 2.0]  # 3 s^-2: n_c = 1 bends the first
+    assert all(st[2] == pytest.approx(2.0) for st in states[1:])
+    s, n, _, s_run, streak = states[-1]
+    assert s_run == pytest.approx(0.5) and streak == 11.0
+    assert (
+        _at_infinity(int(ReturnCode.MIN_STEP), s, n, s_run, streak, opts) == ReturnCode.AT_INFINITY
+    )
+    # the rate changes (growth from 2 to 3): the run restarts at the checkpoint before
+    bent = [s**-2 if s > 2**-6 else 2**12 * (s * 2**6) ** -3 for s in 0.5 ** np.arange(1, 14)]
+    states, _ = _history(ts, lambda s: bent[int(round(-np.log2(s))) - 1])
+    assert states[6][4] == 0.0 and states[6][3] == pytest.approx(2**-6)
+    assert states[7][4] == 1.0 and states[7][2] == pytest.approx(3.0)
+    # from 2 to 2.15: within growth_tol = 0.1 of 2, relatively: the run goes on
+    bent = [s**-2 if s > 2**-6 else 2**12 * (s * 2**6) ** -2.15 for s in 0.5 ** np.arange(1, 14)]
+    states, _ = _history(ts, lambda s: bent[int(round(-np.log2(s))) - 1])
+    assert states[6][4] == 6.0 and states[6][2] == pytest.approx(2.15)
+
+
+def test_at_infinity_needs_a_failure_a_long_enough_run_and_a_large_norm():
+    """AT_INFINITY only for MIN_STEP, MAX_STEPS, DIVERGED in affine tracking, with an agreeing
+    streak, a run of at least growth_decades decades of 1 - t, and |x| >= growth_norm."""
+    opts = TrackerOptions().as_array()
+    inf = int(ReturnCode.AT_INFINITY)
+    for code in (ReturnCode.MIN_STEP, ReturnCode.MAX_STEPS, ReturnCode.DIVERGED):
+        assert _at_infinity(int(code), 1e-3, 1e2, 1e-1, 1.0, opts) == inf
+    assert _at_infinity(int(ReturnCode.SINGULAR), 1e-3, 1e2, 1e-1, 1.0, opts) == ReturnCode.SINGULAR
+    assert _at_infinity(2, 1e-3, 1e2, 0.99e-1, 1.0, opts) == 2  # short of 2 decades
+    assert _at_infinity(2, 1e-3, 0.99e2, 1e-1, 1.0, opts) == 2  # below growth_norm
+    assert _at_infinity(2, 1e-3, 1e2, 1e-1, 0.0, opts) == 2  # no agreement yet
+    projective = TrackerOptions(homogeneous_index=0).as_array()
+    assert _at_infinity(2, 1e-3, 1e2, 1e-1, 1.0, projective) == 2
+
+
+def test_only_late_stalls_go_through_the_endgame():
+    """A stalled path (MIN_STEP, MAX_STEPS, RESIDUAL) within LATE of t = 1 settles; one stalled
+    earlier, or a path that ended otherwise, keeps its code and point."""
+    system = ik_system(api.load_robot("planar2"))
+    q = np.radians([30.0, 60.0])  # the planar arm's regular configuration (1 + cos 30°, ...)
+    exact = np.array([np.cos(q[0]), np.sin(q[0]), np.cos(q[1]), np.sin(q[1])])
+    point = np.array([np.cos(q[0]) + np.cos(q.sum()), np.sin(q[0]) + np.sin(q.sum())])
+    kinds = [
+        (ReturnCode.MIN_STEP, 1.0 - 1e-7, ReturnCode.SUCCESS),
+        (ReturnCode.MAX_STEPS, 1.0 - 1e-6, ReturnCode.SUCCESS),
+        (ReturnCode.RESIDUAL, 1.0, ReturnCode.SUCCESS),
+        (ReturnCode.MIN_STEP, 1.0 - 1e-5, ReturnCode.MIN_STEP),
+        (ReturnCode.DIVERGED, 1.0 - 1e-7, ReturnCode.DIVERGED),
+    ]
+    x = np.tile(exact + 1e-4, (1, len(kinds), 1)).astype(complex)
+    codes = np.array([[k for k, _, _ in kinds]], dtype=np.int64)
+    t = np.array([[v for _, v, _ in kinds]])
+    x2, codes2, residual, cond = singular_endgame(
+        system, x, codes, t, point[None], TrackerOptions()
+    )
+    assert codes2[0].tolist() == [int(e) for _, _, e in kinds]
+    settled = codes2[0] == ReturnCode.SUCCESS
+    np.testing.assert_allclose(x2[0, settled], np.tile(exact, (3, 1)), atol=1e-12)
+    np.testing.assert_array_equal(x2[0, ~settled], x[0, ~settled])
+    assert np.isnan(residual[0, ~settled]).all() and (residual[0, settled] < 1e-12).all()
 
 
 # ---- points far beyond reach -------------------------------------------------------------------

@@ -8,11 +8,12 @@ import sys
 import textwrap
 
 import numpy as np
+import sympy as sp
 
 from coopws.model.robot_files import load_robot, parse_robot
 from coopws.numerics.kernels import kernel_path
 from coopws.numerics.structure import split
-from coopws.numerics.systems import coupled_system, ik_system
+from coopws.numerics.systems import PolynomialSystem, coupled_system, ik_system
 
 from .support import arm_toml, planar_toml, random_arm
 
@@ -114,3 +115,37 @@ def test_planar_arms_share_a_structure_apart_from_unit_lengths():
         split(ik_system(load_robot("planar2"))).structure.digest
         != split(systems[0]).structure.digest
     )
+
+
+def _hand_system(*rows):
+    """A hand-written two-pair system: ``rows`` are the first two equations' (c1, s1, c2, s2)
+    coefficients, minus the target (x, y); then the Pythagorean equations."""
+    c1, s1, c2, s2, x, y = sp.symbols("c1 s1 c2 s2 x y")
+    unknowns = (c1, s1, c2, s2)
+    task = [sum(k * u for k, u in zip(row, unknowns)) - t for row, t in zip(rows, (x, y))]
+    pythagorean = [c1**2 + s1**2 - 1, c2**2 + s2**2 - 1]
+    return PolynomialSystem("hand", tuple(task + pythagorean), unknowns, (x, y))
+
+
+def test_units_stay_literal_and_equal_magnitudes_share_a_symbol_with_their_signs():
+    """±1 is structure, not data; one symbol per magnitude, each term's sign relative to the
+    magnitude's first term in the structure: the same pattern with other magnitudes is the same
+    structure with other values; another relative sign, unit, or sharing is another structure."""
+    rows = ((2.0, -1.0, 3.0, 0.5), (-2.0, 1.0, 3.0, 2.0))
+    base = split(_hand_system(*rows))
+    assert base.values.tolist() == [2.0, 3.0, 0.5]  # the first signed value of each magnitude
+    same = split(_hand_system((-7.0, -1.0, 4.0, 0.25), (7.0, 1.0, 4.0, -7.0)))
+    assert same.structure.digest == base.structure.digest
+    assert same.values.tolist() == [-7.0, 4.0, 0.25]
+    others = [
+        ((2.0, -1.0, 3.0, 0.5), (2.0, 1.0, 3.0, 2.0)),  # c1's signs agree now
+        ((2.0, 1.0, 3.0, 0.5), (-2.0, 1.0, 3.0, 2.0)),  # a unit's sign
+        ((2.0, -1.5, 3.0, 0.5), (-2.0, 1.0, 3.0, 2.0)),  # a unit became data
+        ((2.0, -1.0, 3.0, 0.5), (-2.0, 1.0, 3.0, 3.0)),  # s2 shares c2's magnitude, not c1's
+    ]
+    for other in others:
+        assert split(_hand_system(*other)).structure.digest != base.structure.digest, other
+    for parts, source in ((base, rows), (same, ((-7.0, -1.0, 4.0, 0.25), (7.0, 1.0, 4.0, -7.0)))):
+        values = dict(zip(parts.structure.coefficients, parts.values))
+        for ours, theirs in zip(parts.structure.system.equations, _hand_system(*source).equations):
+            assert sp.expand(ours.subs(values) - theirs) == 0

@@ -3,6 +3,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
@@ -14,15 +15,23 @@ import sympy as sp
 from coopws import api
 from coopws.counts.multiplicity import ik_counts
 from coopws.model.robot_files import load_robot, parse_robot
-from coopws.numerics.solve import Solver
+from coopws.numerics import solve
+from coopws.numerics.solve import Solver, mark_duplicates
 from coopws.numerics.start import (
     TOTAL_DEGREE_OPTIONS,
     distinct,
     solve_total_degree,
     start_solution,
+    total_degree_starts,
 )
 from coopws.numerics.systems import coupled_system, ik_system
-from coopws.numerics.tracker import ReturnCode, TrackerOptions
+from coopws.numerics.tracker import (
+    ReturnCode,
+    TrackerOptions,
+    _endpoint_code,
+    _next_step,
+    _step_bounds,
+)
 
 from . import oracles
 from .support import arm_toml, random_arm
@@ -283,3 +292,267 @@ def test_the_coupled_witness_solves_the_system_of_any_arm_pair(pair, yaw):
         assert np.abs(F(*x, *p)).max() < 1e-9, segment.label
         sigma = np.linalg.svd(np.array(J(*x, *p), dtype=complex), compute_uv=False)
         assert sigma[-1] > 1e-6 * sigma[0], segment.label
+
+
+# ---- duplicates, the far rule, retry rounds: the solver's bookkeeping on hand-built paths ----
+def _planar_solutions(point):
+    """(c1, s1, c2, s2) of the planar arm's two elbows at ``point`` (tests/oracles.py)."""
+    q, _ = oracles.planar2(np.array([point], dtype=float))
+    q = q[0]
+    return np.column_stack([np.cos(q[:, 0]), np.sin(q[:, 0]), np.cos(q[:, 1]), np.sin(q[:, 1])])
+
+
+def test_duplicates_are_within_an_absolute_and_relative_tolerance_of_earlier_successes():
+    """max_k |x_ik - x_jk| <= 1e-7 (1 + max_k |x_jk|): absolute near 0, relative far out; the
+    first of two equal endpoints stays SUCCESS, and an endpoint equal only to a failed path's end is
+    no duplicate."""
+    ok, bad = ReturnCode.SUCCESS, ReturnCode.MIN_STEP
+    x = np.zeros((5, 3, 1), complex)
+    x[0, :, 0] = [0.0, 5e-8, 1.0]  # near 0: 5e-8 <= 1e-7 (1 + 5e-8)
+    x[1, :, 0] = [0.0, 2e-7, 1.0]
+    x[2, :, 0] = [1e3, 1e3 + 5e-5, 1.0]  # 5e-5 <= 1e-7 (1 + 1000)
+    x[3, :, 0] = [1e3, 1e3 + 2e-4, 1.0]
+    x[4, :, 0] = [0.5, 0.5, 0.5]  # path 0 failed there
+    codes = np.full((5, 3), ok, dtype=np.int64)
+    codes[4, 0] = bad
+    mark_duplicates(x, codes)
+    dup = ReturnCode.DUPLICATE
+    assert codes.tolist() == [
+        [ok, dup, ok],
+        [ok, ok, ok],
+        [ok, dup, ok],
+        [ok, ok, ok],
+        [bad, ok, dup],
+    ]
+
+
+def test_a_stall_late_and_far_beside_finite_endpoints_is_far_away_else_a_failure():
+    """FAR_AWAY: MIN_STEP or MAX_STEPS, at t >= 0.9, with |x| >= 1e4, at a target with a SUCCESS
+    path; short of any one condition the path keeps its failure code."""
+    solver = Solver(ik_system(PLANAR))
+    ok, mins, maxs, div = (
+        ReturnCode.SUCCESS,
+        ReturnCode.MIN_STEP,
+        ReturnCode.MAX_STEPS,
+        ReturnCode.DIVERGED,
+    )
+    cases = [  # (code of path 0, code, t and |x| of path 1, expected code of path 1)
+        (ok, mins, 0.95, 1e5, ReturnCode.FAR_AWAY),
+        (ok, maxs, 0.9, 1e4, ReturnCode.FAR_AWAY),  # both bounds included
+        (ok, mins, 0.85, 1e5, mins),
+        (ok, maxs, 0.95, 5e3, maxs),
+        (mins, mins, 0.95, 1e5, mins),  # no finite endpoint beside it
+        (ok, div, 0.95, 1e5, div),
+    ]
+    x = np.zeros((len(cases), 2, 4), complex)
+    info = np.zeros((len(cases), 2, 5))
+    for row, (code0, code1, t, norm, _) in enumerate(cases):
+        x[row, 0] = _planar_solutions([1.0, 1.0])[0]
+        x[row, 1] = [norm, 1.0, 1.0, 1.0]
+        info[row, 0] = [code0, 10, 1.0 if code0 == ok else t, 1e-15, 1.0]
+        info[row, 1] = [code1, 10, t, np.inf, np.inf]
+
+    def fake_track(homotopy, starts, data, options):
+        return x.copy(), info.copy()
+
+    params = np.tile([1.0, 1.0], (len(cases), 1))
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(solve, "track", fake_track)
+        _, codes, _ = solver._track(solver.start.p_star, solver.start.solutions, params, None)
+    assert codes[:, 1].tolist() == [int(c[-1]) for c in cases]
+
+
+class _Scripted(Solver):
+    """The planar solver whose tracking rounds return the given (x, codes, t) in turn, and which
+    records the options and targets of each round."""
+
+    def __init__(self, rounds):
+        super().__init__(ik_system(PLANAR))
+        self.rounds, self.seen = list(rounds), []
+
+    def retry_start(self, round_=1):
+        return self.start.p_star, self.start.solutions
+
+    def _track(self, p_start, starts, params, options):
+        x, codes, t = self.rounds.pop(0)
+        self.seen.append((options, np.asarray(params).shape[0]))
+        codes = np.asarray(codes, dtype=np.int64)
+        info = np.zeros(codes.shape + (5,))
+        info[..., 0], info[..., 1], info[..., 2] = codes, 7, t
+        info[..., 3], info[..., 4] = 1e-15, 1.0
+        return np.array(x, dtype=complex), codes.copy(), info
+
+
+def test_retry_rounds_keep_the_better_result_each_tighter_than_the_last():
+    """Only targets with a failed path are retried; a round's result replaces the kept one only
+    with fewer failed paths; round 2 runs from round 1's tolerances tightened again."""
+    ok, bad = ReturnCode.SUCCESS, ReturnCode.MAX_STEPS
+    good = _planar_solutions([1.0, 1.0])
+    first_x = np.stack([good, good + 1.0])
+    rounds = [
+        (first_x, [[ok, bad], [ok, ok]], 0.5),  # target 0 has one failure
+        (first_x[:1] + 3.0, [[bad, bad]], 0.5),  # round 1: worse, not taken
+        (good[None], [[ok, ok]], 1.0),  # round 2: all found
+    ]
+    solver = _Scripted(rounds)
+    result = solver.solve([[1.0, 1.0], [0.5, 1.5]])
+    assert result.codes.tolist() == [[ok, ok], [ok, ok]]
+    np.testing.assert_array_equal(result.x[0], good)
+    np.testing.assert_array_equal(result.x[1], first_x[1])
+    assert result.retried.tolist() == [True, False] and result.failed.tolist() == [0, 0]
+    base = solver.options
+    assert solver.seen == [(base, 2), (base.tighter(), 1), (base.tighter().tighter(), 1)]
+
+
+def test_a_path_the_endgame_settles_on_another_paths_end_is_a_duplicate():
+    """A late stall that the singular endgame brings to a solution another path reached is marked
+    DUPLICATE (a failure), not counted a second time."""
+    ok, stall = ReturnCode.SUCCESS, ReturnCode.MIN_STEP
+    good = _planar_solutions([1.0, 1.0])
+    x = np.stack([good[0], good[0] + 1e-6])[None]
+    rounds = [(x, [[ok, stall]], 1.0 - 1e-8)] * 3
+    result = _Scripted(rounds).solve([[1.0, 1.0]])
+    assert result.codes.tolist() == [[ok, ReturnCode.DUPLICATE]]
+    np.testing.assert_allclose(result.x[0, 1], good[0], atol=1e-12)
+    assert result.failed.tolist() == [1]
+
+
+# ---- the tracker's rules, called as the compiled code calls them -------------------------------
+def _code(residual, xnorm, cond, **change):
+    info = np.zeros(5)
+    _endpoint_code(residual, xnorm, cond, TrackerOptions(**change).as_array(), info)
+    np.testing.assert_array_equal(info[3:], [residual, cond])
+    return ReturnCode(int(info[0]))
+
+
+def test_an_endpoint_is_judged_singular_then_by_residual_with_the_far_scaling():
+    """Non-finite or |x| > max_norm: DIVERGED; cond > cond_max max(1, |x| / far_norm)^2:
+    SINGULAR (checked before the residual); residual > residual_tol max(1, |x|): RESIDUAL."""
+    ok, sing, res, div = (
+        ReturnCode.SUCCESS,
+        ReturnCode.SINGULAR,
+        ReturnCode.RESIDUAL,
+        ReturnCode.DIVERGED,
+    )
+    assert _code(1e-12, 0.5, 1e3) == ok
+    assert _code(np.nan, 0.5, 1e3) == div and _code(1e-12, 2e8, 1e3) == div
+    assert _code(1e-12, 1e8, 1e3) == ok  # |x| = max_norm is not beyond it
+    # near: the plain bound (|x| / far_norm < 1 does not lower it)
+    assert _code(1e-12, 50.0, 5e9) == ok and _code(1e-12, 50.0, 2e10) == sing
+    # |x| = 10 far_norm: the bound 100 cond_max
+    assert _code(1e-12, 1e3, 5e11) == ok and _code(1e-12, 1e3, 2e12) == sing
+    assert _code(1e-12, 1e3, 5e11, far_norm=1e3) == sing
+    # the residual bound: residual_tol below |x| = 1, relative above
+    assert _code(5e-10, 0.5, 1.0) == ok and _code(2e-9, 0.5, 1.0) == res
+    assert _code(5e-7, 1e3, 1.0) == ok and _code(2e-6, 1e3, 1.0) == res
+    assert _code(1.0, 1.0, 1e11) == sing  # singular and a large residual: SINGULAR
+
+
+def test_the_next_step_follows_the_first_correction_clamped():
+    """h · 0.9 (predictor_tol / first)^(1/5), clamped to [0.5, max_growth] (to [0.5, 1] right
+    after a rejection), then to max_step."""
+    opts = TrackerOptions().as_array()
+    bounds = _step_bounds(opts)
+
+    def step(h, ratio, rejected=False, o=opts):
+        first = 1e-2 / ratio if ratio != np.inf else 0.0
+        return _next_step(h, first, rejected, o, _step_bounds(o))
+
+    assert step(0.1, np.inf) == pytest.approx(0.2) and step(0.1, np.inf, True) == pytest.approx(0.1)
+    assert step(0.1, 1e6) == pytest.approx(0.2) and step(0.1, 1e-6) == pytest.approx(0.05)
+    assert step(0.1, 1.0) == pytest.approx(0.09)
+    assert step(0.1, (0.6 / 0.9) ** 5) == pytest.approx(0.06)  # inside the clamp
+    assert step(0.1, (1.8 / 0.9) ** 5) == pytest.approx(0.18)
+    assert step(0.1, (1.8 / 0.9) ** 5, True) == pytest.approx(0.1)
+    assert step(0.1, (0.45 / 0.9) ** 5) == pytest.approx(0.05)  # clamped below
+    assert step(0.8, np.inf) == pytest.approx(1.0)  # max_step
+    wide = TrackerOptions(max_growth=4.0, max_step=0.3).as_array()
+    assert step(0.1, np.inf, o=wide) == pytest.approx(0.3)
+    assert step(0.05, (3.6 / 0.9) ** 5, o=wide) == pytest.approx(0.18)
+    low, high, stay = bounds  # the clamp's ratios, a hair outside the clamp's own edges
+    assert 0.9 * low**0.2 == pytest.approx(0.5) and 0.9 * high**0.2 == pytest.approx(2.0)
+    assert 0.9 * stay**0.2 == pytest.approx(1.0) and low < (0.5 / 0.9) ** 5 < high
+
+
+def test_the_retry_setting_and_the_presets():
+    """tighter(): predictor, corrector tolerances and the first step x0.1, max_step x0.5, max_steps
+    x4, nothing else; "fast" is looser than the default, "conservative" tighter."""
+    base = TrackerOptions(predictor_tol=2e-2, corrector_tol=4e-5, initial_step=0.4, max_step=0.8)
+    t = base.tighter()
+    assert (t.predictor_tol, t.corrector_tol, t.initial_step, t.max_step, t.max_steps) == (
+        pytest.approx(2e-3),
+        pytest.approx(4e-6),
+        pytest.approx(0.04),
+        pytest.approx(0.4),
+        1600,
+    )
+    tightened = ("predictor_tol", "corrector_tol", "initial_step", "max_step", "max_steps")
+    assert replace(t, **{k: getattr(base, k) for k in tightened}) == base
+    default, fast = TrackerOptions.preset("default"), TrackerOptions.preset("fast")
+    conservative = TrackerOptions.preset("conservative")
+    assert default == TrackerOptions()
+    for key in ("predictor_tol", "corrector_tol"):
+        assert getattr(fast, key) > getattr(default, key) > getattr(conservative, key)
+    assert conservative.max_step < default.max_step and conservative.max_steps > default.max_steps
+
+
+def test_distinct_keeps_first_occurrences_within_a_relative_and_absolute_tolerance():
+    """Points closer than tol (1 + max_k |p_k|) to a kept one are dropped, the first kept."""
+    points = np.array([[0.0], [5e-7], [2e-6], [1e3], [1e3 + 5e-4], [1e3 + 2e-3], [2e-6 + 1e-7]])
+    assert distinct(points).tolist() == [0, 2, 3, 5]
+    assert distinct(points, tol=1e-9).tolist() == [0, 1, 2, 3, 4, 5, 6]
+    assert distinct(np.zeros((0, 2))).tolist() == []
+
+
+def test_total_degree_starts_solve_the_start_system_on_the_patch():
+    """One start per root-of-unity tuple: x_i^d_i = x0^d_i, r·(x, x0) = 1, all distinct."""
+    r = np.array([0.3 + 0.2j, -0.7 + 0.1j, 0.4 - 0.9j, 1.1 + 0.5j])
+    starts = total_degree_starts((2, 3, 1), r)
+    assert starts.shape == (6, 4)
+    x, x0 = starts[:, :3], starts[:, 3:]
+    np.testing.assert_allclose(x ** np.array([2, 3, 1]), x0 ** np.array([2, 3, 1]), atol=1e-12)
+    np.testing.assert_allclose(starts @ r, 1.0, atol=1e-12)
+    assert distinct(starts / x0).size == 6
+
+
+def test_monodromy_stops_after_quiet_loops_in_a_row_find_nothing_new(monkeypatch):
+    """Loops add solutions as scripted (loop 1 and 3 one each): the count of quiet loops restarts
+    after a find, so with 3 quiet loops it stops after loop 6; max_loops stops it sooner."""
+    from coopws.numerics import start
+
+    found = {1: [[2.0]], 3: [[3.0]], 5: []}
+
+    class Counter:
+        loop = 0
+
+    def fake_refine(homotopy, x, p, options):
+        Counter.loop += 1
+        new = np.array(found.get(Counter.loop, []), dtype=complex).reshape(-1, 1)
+        x = np.vstack([x, new])
+        return x, np.zeros((x.shape[0], 5))
+
+    def fake_track(homotopy, x, data, options):
+        return x[None], np.zeros((1, x.shape[0], 5))
+
+    monkeypatch.setattr(start, "_refine_at", fake_refine)
+    monkeypatch.setattr(start, "track", fake_track)
+    monkeypatch.setattr(start, "kernels_for", lambda system: type("K", (), {"param": None}))
+    monkeypatch.setattr(start, "generic_params", lambda system, rng: np.zeros(1))
+    one = np.array([[1.0 + 0j]])
+    solutions, stats = start.monodromy_complete(None, np.zeros(1), one, None, 3, 30)
+    assert sorted(solutions[:, 0].real) == [1.0, 2.0, 3.0]
+    assert stats == {"monodromy_loops": 6, "monodromy_added": 2}
+    Counter.loop = 0
+    solutions, stats = start.monodromy_complete(None, np.zeros(1), one, None, 3, 2)
+    assert stats == {"monodromy_loops": 2, "monodromy_added": 1}
+
+
+def test_start_caches_are_keyed_by_system_and_seed():
+    """Another seed or another system is another start file (two seeds never share a p*)."""
+    from coopws.numerics.start import start_path
+
+    planar, puma = ik_system(PLANAR), ik_system(PUMA)
+    paths = {start_path(s, seed) for s in (planar, puma) for seed in (0, 1)}
+    assert len(paths) == 4
+    a, b = start_solution(planar, 0), start_solution(planar, 1)
+    assert np.abs(a.p_star - b.p_star).max() > 1e-3 and a.count == b.count == 2
