@@ -1,6 +1,9 @@
 """Kernel and start-solution caches are keyed by content: the system and the code that made them."""
 
+import os
 import shutil
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -201,3 +204,38 @@ def test_a_finished_start_is_read_without_the_lock(monkeypatch):
 
     monkeypatch.setattr(start, "exclusive", no_lock)
     np.testing.assert_array_equal(start_solution(system, seed=0).solutions, first.solutions)
+
+
+def test_numbas_cache_recompiles_a_function_when_a_module_it_inlines_from_changes(tmp_path):
+    """numba alone checks only a cached function's own file: the lane tracker would keep the old
+    machine code of tracker.py's step rules it inlines. A copy of the package with two probe
+    modules, b's cached function inlining a's helper: after an edit of a alone, b answers anew."""
+    package = tmp_path / "copy" / "coopws"
+    shutil.copytree(PACKAGE, package, ignore=shutil.ignore_patterns("__pycache__"))
+    helper = "import numba\n\n\n@numba.njit(inline='always')\ndef scale(x):\n    return {} * x\n"
+    (package / "numerics" / "probe_a.py").write_text(helper.format("2.0"))
+    (package / "numerics" / "probe_b.py").write_text(
+        "import numba\n\nfrom .probe_a import scale\n\n\n"
+        "@numba.njit(cache=True)\ndef twice(x):\n    return scale(x)\n"
+    )
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(package.parent),
+        "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+        "COOPWS_CACHE": str(tmp_path / "cache"),
+    }
+    probe = (
+        "from coopws.numerics.probe_b import twice; "
+        "print(twice(1.0), sum(twice.stats.cache_hits.values()))"
+    )
+
+    def answer():
+        command = [sys.executable, "-c", probe]
+        run = subprocess.run(command, env=env, cwd=package.parent, capture_output=True, text=True)
+        assert run.returncode == 0, run.stderr
+        return run.stdout.split(maxsplit=1)
+
+    assert answer()[0] == "2.0"
+    assert answer() == ["2.0", "1\n"]  # from the cache
+    (package / "numerics" / "probe_a.py").write_text(helper.format("3.0"))
+    assert answer()[0] == "3.0"
