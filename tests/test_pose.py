@@ -284,3 +284,21 @@ def test_rotation_matrices_that_are_not_rotations_are_refused():
     for bad in (R @ np.diag([1.0, 1.0, -1.0]), R * (1 + 1e-4)):
         with pytest.raises(api.InputError, match="must be a rotation matrix"):
             poses_from([[0.3, 0.2, 0.4]], bad[None])
+
+
+@pytest.mark.parametrize("shift, reaches", [(1.15e-6, True), (1.3e-6, False)])
+def test_the_pose_check_is_relative_to_the_frames_size(shift, reaches):
+    """An endpoint reaches its target when every entry of the tool frame is within 1e-6 ·
+    max(1, |frame|) of the target's: a UR10 configuration whose tool sits 1.2 m out, the target
+    shifted along x by 1.15e-6 m (inside 1.2e-6) or 1.3e-6 m (outside)."""
+    from coopws.numerics.chains import reaches_target
+
+    rows, conv, tool = oracle.load_arm(oracle.BUILTIN_ROBOTS / "ur10-pose.toml")
+    q = np.array([0.0, -0.1, 0.05, 0.0, 0.4, 0.0])
+    (frame,) = oracle.dh_fk(rows, q[None], conv, tool)
+    assert 1.15 < np.abs(frame[:3, 3]).max() < 1.25  # the frame's largest entry
+    target = pose_rows(frame[None])
+    target[0, 0] += shift
+    x = np.column_stack([np.cos(q), np.sin(q)]).reshape(1, 1, 12)
+    chain = tuple(load_robot("ur10-pose").z_chain())
+    assert reaches_target(chain, x.astype(complex), target.astype(complex))[0, 0] == reaches
