@@ -142,6 +142,7 @@ def test_config_refusals():
         (16, {"sampler": "halton"}, "--sampler: must be 'mc' or 'sobol'"),
         (16, {"sampler": "sobol", "replicates": 1}, "--replicates"),
         (12, {"sampler": "sobol", "replicates": 8}, "--orientations"),  # not 8 × a power of 2
+        (24, {"sampler": "sobol", "replicates": 4}, "--orientations"),  # 4 × 6: 6 is not a power
         (16, {"replicates": 4}, "--replicates"),  # replicates are Sobol's
     ]:
         with pytest.raises(InputError, match=field):
@@ -162,6 +163,8 @@ def test_the_map_figures_are_voxel_means_with_their_standard_errors(sampler):
     V, K, R = 6, 8, 2 if sampler == "sobol" else 1
     m = rng.integers(0, 9, (V, K)).astype(float)
     m[0] = 0.0  # a voxel reached by no pose
+    m[1] = 0.0
+    m[1, 3] = 2.0  # and one reached by a single pose
     postures = np.ceil(m / 2)
     sums = {
         "voxels": np.arange(V),
@@ -178,7 +181,13 @@ def test_the_map_figures_are_voxel_means_with_their_standard_errors(sampler):
     }
     grid = Grid(np.zeros(3), 0.5, (2, 3, 1), np.ones(V, dtype=bool))
     config = SimpleNamespace(orientations=K, sampler=sampler, replicates=R)
-    _, figures = summary(config, grid, sums)
+    table, figures = summary(config, grid, sums)
+    # the map's columns: shares and means over the voxel's K poses, dexterous where all K reach
+    np.testing.assert_array_equal(table["reach_fraction"], (m > 0).mean(axis=1))
+    np.testing.assert_array_equal(table["mean_m"], m.mean(axis=1))
+    np.testing.assert_array_equal(table["mean_postures"], postures.mean(axis=1))
+    np.testing.assert_array_equal(table["dexterous"], (m > 0).all(axis=1))
+    assert table["reach_fraction"][1] == 1 / K
     cell = 0.5**3
     for counts, key in ((m, "w1"), (postures, "w1_postures")):
         if sampler == "mc":
@@ -191,3 +200,79 @@ def test_the_map_figures_are_voxel_means_with_their_standard_errors(sampler):
         assert figures[f"{key}_se_m3"] == pytest.approx(se, rel=1e-12)
     assert figures["reachable_volume_m3"] == pytest.approx(5 * cell)
     assert figures["dexterous_volume_m3"] == pytest.approx(cell * ((m > 0).sum(axis=1) == K).sum())
+
+
+def test_the_voxel_grid_is_centred_on_the_base_and_solves_every_voxel_touching_the_reach():
+    """The grid: n = ⌈2·reach / voxel⌉ voxels per axis, symmetric about the base, voxel (i, j, k)
+    centred at lo + (i + ½)·voxel; every voxel whose cube meets the reach ball (its nearest point,
+    clipped per axis, within reach) is solved, none whose centre is beyond reach + ½ diagonal."""
+    from coopws.study.reach import voxel_grid
+
+    config = ReachConfig(load_robot("ur5-pose"), 0.3, 4, seed=1)
+    reach, v = config.robot.reach(), 0.3
+    grid = voxel_grid(config)
+    n = math.ceil(2 * reach / v)
+    assert grid.shape == (n, n, n) and n * v >= 2 * reach
+    np.testing.assert_allclose(grid.lo, -n * v / 2)
+    ijk = grid.indices
+    np.testing.assert_allclose(grid.centres, -n * v / 2 + (ijk + 0.5) * v, atol=1e-12)
+    np.testing.assert_allclose(grid.centres.sum(axis=0), 0.0, atol=1e-9)  # symmetric
+    centres = grid.centres
+    nearest = np.linalg.norm(np.clip(0.0, centres - v / 2, centres + v / 2), axis=1)
+    touching = nearest <= reach
+    assert touching.sum() < touching.size  # corners beyond reach exist
+    assert grid.solved[touching].all()
+    assert (np.linalg.norm(centres[grid.solved], axis=1) <= reach + v * math.sqrt(3) / 2).all()
+
+
+def test_monte_carlo_map_poses_lie_in_their_voxels_with_haar_orientations():
+    """Monte Carlo: voxel v's K poses are uniform in its cube [centre ± voxel/2] (their offsets
+    from the lower corner fill [0, voxel)), with unit quaternions of the Haar law (the rotation
+    angle's density (1 − cos θ)/π)."""
+    from scipy import stats
+
+    from coopws.study.reach import blocks, sample_poses, voxel_grid
+
+    config = ReachConfig(load_robot("ur5-pose"), 0.3, 8, seed=4)
+    grid = voxel_grid(config)
+    every = blocks(grid)
+    voxels = np.concatenate(every)
+    poses = np.vstack([sample_poses(config, grid, b, v) for b, v in enumerate(every)])
+    offset = poses[:, :3].reshape(voxels.size, 8, 3) - (grid.centres[voxels] - 0.15)[:, None]
+    assert ((offset >= 0) & (offset < 0.3)).all()
+    assert offset.min() < 0.01 and offset.max() > 0.29  # the whole cube, not half of it
+    np.testing.assert_allclose(offset.mean(), 0.15, atol=0.01)
+    np.testing.assert_allclose(np.linalg.norm(poses[:, 3:], axis=1), 1.0, atol=1e-12)
+    angle = 2.0 * np.arccos(np.clip(np.abs(poses[:, 3]), 0.0, 1.0))
+    assert stats.kstest(angle, lambda t: (t - np.sin(t)) / math.pi).pvalue > 0.01
+
+
+def test_a_block_counts_each_voxels_poses_as_the_closed_form_does():
+    """``compute_block`` against Hawkins' closed form on the block's own poses: per voxel,
+    reached = #poses with m ≥ 1 and Σm = Σ in-limit solutions (UR5: 2^6 per posture), poses
+    near a singularity or limit left out."""
+    from scipy.spatial.transform import Rotation
+
+    from coopws.study.reach import blocks, compute_block, sample_poses, voxel_grid
+
+    K = 4
+    config = ReachConfig(load_robot("ur5-pose"), 0.3, K, seed=1)
+    grid = voxel_grid(config)
+    b = 1
+    voxels = blocks(grid)[b]
+    poses = sample_poses(config, grid, b, voxels)
+    frames = np.tile(np.eye(4), (poses.shape[0], 1, 1))
+    frames[:, :3, :3] = Rotation.from_quat(poses[:, [4, 5, 6, 3]]).as_matrix()
+    frames[:, :3, 3] = poses[:, :3]
+    counts, flags = oracle.flagged_counts("ur5-pose", frames)
+    counts, flags = counts.reshape(-1, K), flags.reshape(-1, K).any(axis=1)
+    sums = compute_block(config, grid, b, voxels)
+    assert ((counts > 0).sum(axis=1) > 0).any() and (counts.sum(axis=1) == 0).any()
+    assert (counts > 0).any(axis=1).sum() > (counts > 0).all(axis=1).sum()  # partly reached
+    np.testing.assert_array_equal(sums["voxels"], voxels)
+    np.testing.assert_array_equal(sums["reached"][~flags], (counts > 0).sum(axis=1)[~flags])
+    np.testing.assert_array_equal(sums["m_sum"][~flags], counts.sum(axis=1)[~flags])
+    np.testing.assert_array_equal(sums["m_sq"][~flags], (counts**2).sum(axis=1)[~flags])
+    np.testing.assert_array_equal(64 * sums["postures_sum"][~flags], sums["m_sum"][~flags])
+    assert sums["m_rep"].shape == (voxels.size, 1)
+    np.testing.assert_array_equal(sums["m_rep"][:, 0], sums["m_sum"])

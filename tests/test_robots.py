@@ -1,4 +1,5 @@
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -239,3 +240,24 @@ def test_equal_limits_are_a_range_of_zero_not_an_error():
     text += GOOD_JOINT + GOOD_JOINT.replace("d = 0.0", "d = 0.2")
     robot = parse_robot(text, "fixed-joint.toml")
     assert (robot.joints[0].min_deg, robot.joints[0].max_deg) == (30.0, 30.0)
+
+
+def test_the_reach_bounds_every_configuration_and_counts_the_base_offset():
+    """reach() is an upper bound on |task point| over the joint box (sampled), tight for planar2
+    (two 1 m links: 2 m); an arm placed at (0.5, 0.2) reaches |(0.5, 0.2)| + 2 m, attained
+    stretched straight away from the root."""
+    from coopws.model.robot_files import builtin_names
+    from coopws.model.robots import translation
+
+    for name in ("planar2", "puma3", "ur5", "ur5-pose", "irb120-pose"):
+        assert name in builtin_names()
+        robot = load_robot(name)
+        lo, hi = robot.joint_box.T
+        q = np.random.default_rng(3).uniform(lo, hi, (20_000, robot.n))
+        assert np.linalg.norm(robot.fk(q), axis=1).max() <= robot.reach() + 1e-12, name
+    assert load_robot("planar2").reach() == pytest.approx(2.0, abs=1e-12)
+    moved = load_robot("planar2").placed(translation(0.5, 0.2, 0.0))
+    far = math.hypot(0.5, 0.2) + 2.0
+    assert moved.reach() == pytest.approx(far, abs=1e-12)
+    stretched = moved.fk(np.array([math.atan2(0.2, 0.5), 0.0]))
+    assert np.linalg.norm(stretched) == pytest.approx(far, abs=1e-12)

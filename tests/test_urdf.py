@@ -391,6 +391,21 @@ def test_continuous_joint_counts_one_configuration_per_solution(tmp_path):
     assert api.solve_points(robot, puma.fk(q)).counts.weight.max() == 1
 
 
+def test_coopws_robots_reports_a_continuous_joint_without_limits(tmp_path):
+    """``coopws robots``: a continuous joint has no limits (``limits_deg`` null, ``continuous``
+    true, "limits continuous" in the text); the limited joints keep theirs."""
+    from coopws.cli.robots_verb import describe, describe_text
+
+    urdf = PUMA_URDF.replace('name="waist" type="revolute"', 'name="waist" type="continuous"')
+    d = describe(load_robot(write(tmp_path, BASE, urdf)))
+    waist, shoulder = d["joints"][0], d["joints"][1]
+    assert waist["continuous"] is True and waist["limits_deg"] is None
+    assert shoulder["continuous"] is False and len(shoulder["limits_deg"]) == 2
+    text = describe_text(d)
+    assert "1 waist: axis [0, 0, 1], origin [0, 0, 0] m, limits continuous," in text
+    assert "limits continuous" not in text.split("2 shoulder")[1].splitlines()[0]
+
+
 def test_study_finds_robot_files_beside_it(puma_files):
     config = {
         "name": "beside",
