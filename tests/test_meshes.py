@@ -161,6 +161,25 @@ def test_visual_that_does_not_match_the_kinematics_is_refused_in_one_line():
         meshes.load_visual(turned)
 
 
+def test_visual_whose_joint_axes_are_parallel_but_off_the_arms_is_refused():
+    """The axis check is of lines, not directions: the URDF's base lifted 5 cm turns no axis, but
+    joint 2's horizontal axis no longer meets the arm's; the meshes and the collision model both
+    refuse it."""
+    from coopws.model.collision import collision_model
+
+    ur5 = load_robot("ur5")
+    base = np.array(ur5.visual.base, dtype=float)
+    base[2, 3] += 0.05
+    lifted = replace(ur5, visual=replace(ur5.visual, base=tuple(map(tuple, base))))
+    if not has_meshes():
+        pytest.skip("needs coopws[arms]")
+    with pytest.raises(meshes.NoMeshes, match="shoulder_lift_joint.*joint 2's axis"):
+        meshes.load_visual(lifted)
+    pytest.importorskip("pinocchio")
+    with pytest.raises(InputError, match="shoulder_lift_joint"):
+        collision_model(lifted)
+
+
 @needs_meshes
 def test_viewer_draws_both_urs_with_meshes_on_the_solved_arms():
     point, case = UR5_CASE

@@ -9,7 +9,7 @@ import pytest
 
 from coopws import api
 
-from .oracle_collisions import pair_agreement
+from .oracle_collisions import Scene, pair_agreement
 from .support import run
 
 pytest.importorskip("pinocchio")
@@ -117,6 +117,42 @@ def test_an_arm_without_a_collision_model_after_a_failure_says_so():
     assert record["m_f_free"] is None and record["n_pairs_free"] is None
     assert "no collision model" in proc.stderr
     assert all(c["collision_free"] is None for c in record["configurations"])
+
+
+def test_robot_2s_yaw_turns_its_base_counterclockwise():
+    """Robot 2's base is Tx(δ)·Rz(ψ), ψ counterclockwise about z (ψ = 180° cannot tell the sign):
+    at ψ = ±60° the pair verdicts are python-fcl's (oracle_collisions.Scene), at seeded
+    configurations where the two turns disagree, clear of contact in both."""
+    rng = np.random.default_rng(3)
+    grasp = {psi: api.Grasp(delta=0.6, a=0.5, segment="3", yaw2_deg=psi) for psi in (60.0, -60.0)}
+    scenes = {psi: Scene(helper=(0.6, psi)) for psi in grasp}
+    found = 0
+    for _ in range(200):
+        q1, q2 = rng.uniform(-np.pi, np.pi, (2, 3))
+        verdicts = {psi: s.free(q1, q2) for psi, s in scenes.items()}
+        if verdicts[60.0] == verdicts[-60.0]:
+            continue
+        if min(s.contact_gap(q1, q2) for s in scenes.values()) <= CONTACT_TOL:
+            continue
+        for psi in grasp:
+            ours = api.pair_collision_free(UR5, q1, q2, grasp[psi])[0]
+            assert ours.tolist() == [verdicts[psi]], (psi, q1, q2)
+        found += 1
+        if found == 3:
+            break
+    assert found == 3
+
+
+def test_an_environment_seen_from_robot_2_moves_its_boxes_not_its_floor():
+    """``seen_from(δ, ψ)``: the world in the root frame of an arm at Tx(δ)·Rz(ψ) (a study checks
+    robot 2 alone in it): a box's centre c maps to Rz(-ψ)·(c - (δ, 0, 0)), its yaw to yaw - ψ;
+    its size and the floor's height stay."""
+    world = api.Environment(0.1, (api.Box((1.0, 0.0, 0.2), (0.1, 0.2, 0.3), 30.0),))
+    local = world.seen_from(0.7, 90.0)
+    assert local.floor_z == 0.1
+    (box,) = local.boxes
+    assert np.allclose(box.centre, (0.0, -0.3, 0.2), atol=1e-12)
+    assert box.size == (0.1, 0.2, 0.3) and box.yaw_deg == pytest.approx(-60.0)
 
 
 @pytest.mark.slow

@@ -291,3 +291,34 @@ def test_grasp_fields_are_checked_once():
         api.solve_post_failure("puma3", [[0.4, 0.2, 0.3]], api.Grasp(DELTA, 0.5, "3", roll_deg=0.0))
     with pytest.raises(InputError, match="pose arm"):
         api.solve_post_failure("ur5-pose", [[0.4, 0.2, 0.3]], api.Grasp(DELTA, 0.5, "3"))
+
+
+def test_a_grasp_on_the_failed_axis_holds_nothing_where_off_it_holds():
+    """README, "Pose arms after a failure": the socket at P(0) of segment 3 sits on joint 3's
+    axis, so robot 1 still swings about it: nothing is held (m_f = n_pairs = 0, no pairs listed),
+    though the same helper holds every configuration at P(0.5) (the README's pose, a UR10)."""
+    ur5, ur10 = api.load_robot("ur5-pose"), api.load_robot("ur10-pose")
+    pose = [[0.3, 0.2, 0.4, 0.0, 1.0, 0.0, 0.0]]
+    off = api.solve_pose_failure(ur5, pose, api.Grasp(0.8, 0.5, "3", 180.0, ur10, 0.0))
+    assert off.m_f[0] == off.m1[0] > 0 and off.n_pairs[0] > 0
+    on = api.solve_pose_failure(ur5, pose, api.Grasp(0.8, 0.0, "3", 180.0, ur10, 0.0))
+    assert on.m1[0] == off.m1[0] and (on.m_f[0], on.n_pairs[0]) == (0, 0)
+    assert on.posture_pairs(0) == []
+
+
+def test_the_cli_lists_a_pair_within_limits_only_where_both_arms_are(tmp_path):
+    """A listed pair is ``within_limits`` iff both its configuration counts are positive: an
+    IRB 120 held by another at δ = 0.5 m has pairs with robot 1 in its limits and robot 2 out of
+    its, and the reverse (decomposed solves every real robot-1 solution)."""
+    irb = api.load_robot("irb120-pose")
+    (row,) = pose_rows(irb.fk_pose(np.array([[0.4, 0.3, -0.5, 0.7, 0.9, -1.2]])))
+    out = run_cli(
+        "solve", "irb120-pose", *map(str, row[:3]), "--quat", *map(str, row[3:]),
+        "--delta", "0.5", "--a", "0.5", "--segment", "3", "--roll", "90", "--json",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    pairs = json.loads(out.stdout)["configurations"]
+    counts = [(p["configurations1"] > 0, p["configurations2"] > 0) for p in pairs]
+    assert (True, False) in counts and (False, True) in counts and (True, True) in counts
+    assert [p["within_limits"] for p in pairs] == [w1 and w2 for w1, w2 in counts]
