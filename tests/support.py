@@ -386,3 +386,26 @@ def run_cli(*args, cwd=None):
         cwd=cwd,
         timeout=600,
     )
+
+
+def haar_angle_cdf(theta):
+    """P(angle ≤ θ) under the Haar measure: the density (1 − cos θ)/π on [0, π]."""
+    return (theta - np.sin(theta)) / math.pi
+
+
+def rotation_angles(quat_wxyz: np.ndarray) -> np.ndarray:
+    """The rotation angle in [0, π] of unit quaternions (scalar first)."""
+    return 2.0 * np.arccos(np.clip(np.abs(quat_wxyz[:, 0]), 0.0, 1.0))
+
+
+def reach_map_poses(config):
+    """Every pose a reachability map of ``config`` solves (N, 7), block by block, and each
+    position's offset from its voxel's lower corner (voxels, K, 3)."""
+    from coopws.study.reach import blocks, sample_poses, voxel_grid
+
+    grid = voxel_grid(config)
+    every = blocks(grid)
+    voxels = np.concatenate(every)
+    poses = np.vstack([sample_poses(config, grid, b, v) for b, v in enumerate(every)])
+    corners = grid.centres[voxels] - config.voxel / 2
+    return poses, poses[:, :3].reshape(voxels.size, config.orientations, 3) - corners[:, None]

@@ -19,6 +19,8 @@ from coopws.model.poses import quaternions_from_cube
 from coopws.study.pose_config import parse_pose_study
 from coopws.study.pose_study import sample_poses
 
+from .support import haar_angle_cdf, reach_map_poses, rotation_angles
+
 STUDY = {
     "kind": "pose-failure",
     "name": "sobol-pose",
@@ -33,19 +35,9 @@ STUDY = {
 }
 
 
-def haar_angle_cdf(theta):
-    """P(angle ≤ θ) under the Haar measure: the density (1 − cos θ)/π on [0, π]."""
-    return (theta - np.sin(theta)) / math.pi
-
-
 def matrices(quat_wxyz: np.ndarray) -> np.ndarray:
     """Rotation matrices by scipy (scalar last there)."""
     return Rotation.from_quat(quat_wxyz[:, [1, 2, 3, 0]]).as_matrix()
-
-
-def angles(quat_wxyz: np.ndarray) -> np.ndarray:
-    """The rotation angle in [0, π] of unit quaternions."""
-    return 2.0 * np.arccos(np.clip(np.abs(quat_wxyz[:, 0]), 0.0, 1.0))
 
 
 def test_shoemakes_map_is_haar_uniform():
@@ -53,14 +45,15 @@ def test_shoemakes_map_is_haar_uniform():
     quat = quaternions_from_cube(u)
     np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-12)
     assert np.abs(matrices(quat).mean(axis=0)).max() < 0.02  # E[R] = 0 under Haar (SE ~0.004)
-    assert stats.kstest(angles(quat), haar_angle_cdf).pvalue > 0.01
+    assert stats.kstest(rotation_angles(quat), haar_angle_cdf).pvalue > 0.01
     scipy_haar = Rotation.random(20000, random_state=np.random.default_rng(5)).as_quat()
-    assert stats.ks_2samp(angles(quat), angles(scipy_haar[:, [3, 0, 1, 2]])).pvalue > 0.01
+    scipy_angles = rotation_angles(scipy_haar[:, [3, 0, 1, 2]])
+    assert stats.ks_2samp(rotation_angles(quat), scipy_angles).pvalue > 0.01
     # the same tests see a map that is not measure-preserving: quaternion angles uniform in u
     naive = np.stack(
         [np.cos(math.pi * u[:, 0] / 2), np.sin(math.pi * u[:, 0] / 2), 0 * u[:, 0], 0 * u[:, 0]], 1
     )
-    assert stats.kstest(angles(naive), haar_angle_cdf).pvalue < 1e-6
+    assert stats.kstest(rotation_angles(naive), haar_angle_cdf).pvalue < 1e-6
 
 
 def test_sobol_poses_estimate_a_known_integral_within_their_se():
@@ -109,13 +102,11 @@ def test_a_sobol_reach_map_draws_its_poses_in_their_voxels_with_haar_orientation
     from coopws.study.reach import ReachConfig, blocks, sample_poses, voxel_grid
 
     config = ReachConfig(load_robot("ur5-pose"), 0.3, 16, seed=5, sampler="sobol", replicates=4)
+    poses, offset = reach_map_poses(config)
     grid = voxel_grid(config)
     every = blocks(grid)
-    voxels = np.concatenate(every)
-    poses = np.vstack([sample_poses(config, grid, b, v) for b, v in enumerate(every)])
-    offset = poses[:, :3].reshape(voxels.size, 16, 3) - (grid.centres[voxels] - 0.15)[:, None]
     assert ((offset >= 0) & (offset < 0.3)).all()
-    assert stats.kstest(angles(poses[:, 3:]), haar_angle_cdf).pvalue > 0.01
+    assert stats.kstest(rotation_angles(poses[:, 3:]), haar_angle_cdf).pvalue > 0.01
     # each voxel's 4 replicates of 4 points: 4 distinct runs, none repeated across voxels
     assert np.unique(poses[:, 0]).size == poses.shape[0]
     again = sample_poses(config, grid, 0, every[0])

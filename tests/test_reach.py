@@ -20,6 +20,7 @@ from coopws.model.robot_files import load_robot
 from coopws.study.reach import ReachConfig, reach_map
 
 from . import oracle_pose as oracle
+from .support import haar_angle_cdf, reach_map_poses, rotation_angles
 
 ROBOTS = Path(__file__).parent.parent / "coopws" / "data" / "robots"
 
@@ -231,20 +232,13 @@ def test_monte_carlo_map_poses_lie_in_their_voxels_with_haar_orientations():
     angle's density (1 − cos θ)/π)."""
     from scipy import stats
 
-    from coopws.study.reach import blocks, sample_poses, voxel_grid
-
     config = ReachConfig(load_robot("ur5-pose"), 0.3, 8, seed=4)
-    grid = voxel_grid(config)
-    every = blocks(grid)
-    voxels = np.concatenate(every)
-    poses = np.vstack([sample_poses(config, grid, b, v) for b, v in enumerate(every)])
-    offset = poses[:, :3].reshape(voxels.size, 8, 3) - (grid.centres[voxels] - 0.15)[:, None]
+    poses, offset = reach_map_poses(config)
     assert ((offset >= 0) & (offset < 0.3)).all()
     assert offset.min() < 0.01 and offset.max() > 0.29  # the whole cube, not half of it
     np.testing.assert_allclose(offset.mean(), 0.15, atol=0.01)
     np.testing.assert_allclose(np.linalg.norm(poses[:, 3:], axis=1), 1.0, atol=1e-12)
-    angle = 2.0 * np.arccos(np.clip(np.abs(poses[:, 3]), 0.0, 1.0))
-    assert stats.kstest(angle, lambda t: (t - np.sin(t)) / math.pi).pvalue > 0.01
+    assert stats.kstest(rotation_angles(poses[:, 3:]), haar_angle_cdf).pvalue > 0.01
 
 
 def test_a_block_counts_each_voxels_poses_as_the_closed_form_does():
