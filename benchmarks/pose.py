@@ -126,7 +126,7 @@ def coupled_cost(poses, grasp, decomposed) -> tuple[float, int]:
 
 def first_use(figures: dict) -> None:
     """Seconds to the first answer of a new 6-axis arm in a fresh process: with an empty kernel
-    cache for its structure (a random general 6R; the tracker compiled), and with another arm of
+    cache for its structure (a random general 6R; the trackers compiled), and with another arm of
     its structure cached."""
     script = (
         "import sys, numpy as np; sys.path.insert(0, '.'); "
@@ -138,7 +138,8 @@ def first_use(figures: dict) -> None:
     )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, COOPWS_CACHE=cache)
-        subprocess.run([sys.executable, "-c", "import coopws.numerics.lanes"], env=env, check=True)
+        warm = "from coopws.numerics.tracking import compile_trackers; compile_trackers()"
+        subprocess.run([sys.executable, "-c", warm], env=env, check=True)  # as make install does
         for label, seed in (("empty structure cache", 1), ("structure cached", 2)):
             began = time.perf_counter()
             subprocess.run([sys.executable, "-c", script, str(seed)], env=env, check=True,

@@ -95,13 +95,12 @@ def _import_kernels(path: Path):
     return sys.modules[name]
 
 
-def _compile(module, prefix: str, reverse: bool = False) -> int:
+def _compile(module, prefix: str, reverse: bool = False) -> None:
     """Compile (or load from numba's cache) the module's ``prefix`` functions for their signatures,
-    in the module's order or the reverse; returns how many there are."""
+    in the module's order or the reverse."""
     names = [name for name in module.SIGNATURES if name.startswith(prefix)]
     for name in reversed(names) if reverse else names:
         getattr(module, name).compile(module.SIGNATURES[name])
-    return len(names)
 
 
 def compile_aside(path: Path, from_witness: bool, from_the_end: bool = False) -> None:
