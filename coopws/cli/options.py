@@ -68,14 +68,13 @@ def target_rows(args, robot):
 
     pose = robot.task == "pose"
     orientation = args.quat if args.quat is not None else args.rpy
+    flag = "--quat" if args.quat is not None else "--rpy"
     if not pose and orientation is not None:
-        flag = "--quat" if args.quat is not None else "--rpy"
         raise InputError(flag, orientation, f"{robot.name} is a position arm: give a point only")
     if getattr(args, "points", None) is not None:
         if args.coords:
             raise InputError("coords", args.coords, "give either a target or --points, not both")
         if orientation is not None:
-            flag = "--quat" if args.quat is not None else "--rpy"
             raise InputError(flag, orientation, "--points gives each row's orientation: not both")
         return read_points(args.points, robot.dim, POSE_COLUMNS if pose else None)
     if not pose:
@@ -87,7 +86,7 @@ def target_rows(args, robot):
             "--quat", None, f"{robot.name} is a pose arm: give the orientation (--quat or --rpy)"
         )
     quat = args.quat if args.quat is not None else quaternion_from_rpy(*args.rpy).tolist()
-    return check_poses([list(args.coords) + list(quat)], "--quat" if args.quat else "--rpy")
+    return check_poses([list(args.coords) + list(quat)], flag)
 
 
 def add_collision_args(p, what: str, number) -> None:
