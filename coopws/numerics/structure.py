@@ -50,6 +50,21 @@ class Split:
     values: np.ndarray
 
 
+def expression_keys(expressions) -> tuple[str, ...]:
+    """A content key per sympy expression: a hash over its tree in sympy's canonical order of
+    arguments, each shared subexpression hashed once (``sp.srepr`` prints one as often as it
+    occurs: seconds for a 6-joint arm's unexpanded chain products)."""
+    memo: dict[int, str] = {}  # by id: the expressions stay alive for the call
+
+    def key(e) -> str:
+        if id(e) not in memo:
+            text = f"{type(e).__name__}({','.join(map(key, e.args))})" if e.args else sp.srepr(e)
+            memo[id(e)] = hashlib.sha256(text.encode()).hexdigest()[:20]
+        return memo[id(e)]
+
+    return tuple(key(e) for e in expressions)
+
+
 def _terms(equation: sp.Expr, gens) -> list[tuple[tuple[int, ...], float]]:
     """(exponents, coefficient) of every term, in the polynomial ring's lexicographic order."""
     poly = sp.Poly(equation, *gens)
@@ -102,7 +117,7 @@ def _written_split(system: PolynomialSystem) -> Split:
     are the structure as written."""
     symbols = tuple(sp.Symbol(name, real=True) for name, _ in system.coefficients)
     payload = [
-        [sp.srepr(e) for e in system.equations],
+        list(system.equation_keys),
         [str(u) for u in system.unknowns],
         [str(p) for p in system.params],
         [str(k) for k in symbols],

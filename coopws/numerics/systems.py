@@ -5,7 +5,9 @@
   robot 1's grasp point P(a) on ``segment`` = robot 2's end effector (base Tx(δ)·Rz(ψ)), and
   robot 1's end effector = Q; parameters (x, y[, z], delta, a).
 - ``pose_system(robot)``: a 6-joint arm's tool frame = the target pose; parameters (x, y, z, qw, qx,
-  qy, qz), the orientation as a quaternion of any non-zero norm.
+  qy, qz), the orientation as a quaternion of any non-zero norm. ``pose_system(robot, shared=True)``
+  is the same system with every number of the arm a coefficient: one program for every 6-joint
+  arm (the first tier, ``kernels.tiered``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from ..model.placement import placed
 from ..model.robots import Robot
 from .chains import pose_witness, reaches_target
 from .coupled_witness import coupled_witness
+from .structure import expression_keys
 
 COORDS = ("x", "y", "z")
 DROP_TOL = 1e-12
@@ -63,6 +66,11 @@ class PolynomialSystem:
         Systems whose generic root counts multiply to this one's (the coupled system: robot 1's IK
         and robot 2's): a start grown from the witness that falls short of it is completed by a
         total-degree run (an error for a system written in product form, which has none).
+    shared : callable or None
+        ``shared()`` -> the same equations with every number of the arm a coefficient, the
+        arm's exact zeros and right angles included: a structure every arm of its kind shares,
+        whose compiled kernels answer a new arm at once while this system's own, sparser ones
+        compile (``kernels.tiered``). None where the system is that shared form, or has none.
     """
 
     name: str
@@ -73,6 +81,7 @@ class PolynomialSystem:
     witness: Callable | None = field(default=None, compare=False)
     verify: Callable | None = field(default=None, compare=False)
     factors: tuple[PolynomialSystem, ...] = field(default=(), compare=False)
+    shared: Callable | None = field(default=None, compare=False)
 
     @property
     def n(self) -> int:
@@ -106,11 +115,16 @@ class PolynomialSystem:
         return out
 
     @cached_property
+    def equation_keys(self) -> tuple[str, ...]:
+        """A content key per equation (``structure.expression_keys``)."""
+        return expression_keys(self.equations)
+
+    @cached_property
     def digest(self) -> str:
         """Content hash: equal systems (polynomials, names, order) share kernels and starts."""
         payload = json.dumps(
             [
-                [sp.srepr(e) for e in self.equations],
+                list(self.equation_keys),
                 [str(u) for u in self.unknowns],
                 [str(p) for p in self.params],
                 [[k, repr(v)] for k, v in self.coefficients],
@@ -250,18 +264,18 @@ def _rz(c, s):
 
 
 class _Symbols:
-    """Real coefficient symbols for the arm's numbers: exactly 0 and rotation entries ±1 stay
-    literal (so arms with right angles where others have general twists get programs of their
-    own); ``pairs`` holds (name, value)."""
+    """Real coefficient symbols for the arm's numbers: with ``snap``, exactly 0 and rotation entries
+    ±1 stay literal (so arms with right angles where others have general twists get programs of
+    their own, sparser); without, every entry is a symbol. ``pairs`` holds (name, value)."""
 
-    def __init__(self, first: int = 0):
+    def __init__(self, first: int = 0, snap: bool = True):
         self.pairs: list[tuple[str, float]] = []
-        self.first = first
+        self.first, self.snap = first, snap
 
     def entry(self, v: float, tol: float, rotation: bool):
-        if abs(v) <= tol:
+        if self.snap and abs(v) <= tol:
             return 0
-        if rotation and abs(abs(v) - 1.0) <= ZERO_ENTRY:  # right angles: no product
+        if self.snap and rotation and abs(abs(v) - 1.0) <= ZERO_ENTRY:  # right angles: no product
             return sp.Integer(1 if v > 0 else -1)
         self.pairs.append((f"k_{self.first + len(self.pairs)}", float(v)))
         return sp.Symbol(self.pairs[-1][0], real=True)
@@ -286,11 +300,12 @@ def _inverse(rows, m: np.ndarray, symbols: _Symbols):
     return out + [[0, 0, 0, 1]]
 
 
-def split_chain(robot: Robot, c, s, first: int = 0):
+def split_chain(robot: Robot, c, s, first: int = 0, snap: bool = True):
     """A = M_0·Rz_1·M_1·Rz_2·M_2·Rz_3 and B⁻¹ = (M_3·Rz_4·M_4·Rz_5·M_5·Rz_6·M_6)⁻¹ (``z_chain``) as
     nested lists of degree 3 in the (c, s) symbols, with the (name, value) pairs of the arm's
-    numbers (k_first, k_first+1, ...): the tool frame A·B equals the target T where A = T·B⁻¹."""
-    symbols = _Symbols(first)
+    numbers (k_first, k_first+1, ...): the tool frame A·B equals the target T where A = T·B⁻¹.
+    ``snap``: exact zeros and right angles written in (``_Symbols``)."""
+    symbols = _Symbols(first, snap)
     chain = robot.z_chain()
     ms = [symbols.transform(m) for m in chain]
     A = _matmul(ms[0], _rz(c[0], s[0]))
@@ -339,16 +354,18 @@ def _check_pose_arm(robot: Robot):
 
 
 @cache
-def pose_system(robot: Robot) -> PolynomialSystem:
+def pose_system(robot: Robot, shared: bool = False) -> PolynomialSystem:
     """Pose IK of a 6-joint arm: its tool frame at the target position (x, y, z) and at the
     orientation of the quaternion (qw, qx, qy, qz) (``pose_residuals``), and c_j^2 + s_j^2 = 1.
 
     The equations keep the chain's products unexpanded, with the arm's numbers as coefficient
-    symbols: every arm with the same zero entries in its transforms shares one compiled program. The
-    start is a random complex configuration and its pose, completed by monodromy."""
+    symbols: every arm with the same zero entries in its transforms shares one compiled program;
+    with ``shared``, every arm does (its zeros are coefficients too: the first tier, about twice
+    the specialised program's time per path). The start is a random complex configuration and its
+    pose, completed by monodromy."""
     _check_pose_arm(robot)
     c, s = _cs_symbols(1, 6)
-    A, B_inv, coefficients = split_chain(robot, c, s)
+    A, B_inv, coefficients = split_chain(robot, c, s, snap=not shared)
     chain = tuple(robot.z_chain())
     target = sp.symbols("x y z", seq=True)
     quat = sp.symbols(" ".join(QUATERNION), seq=True)
@@ -362,4 +379,5 @@ def pose_system(robot: Robot) -> PolynomialSystem:
         coefficients,
         partial(pose_witness, chain),
         partial(reaches_target, chain),
+        shared=None if shared else partial(pose_system, robot, True),
     )
