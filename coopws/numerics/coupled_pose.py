@@ -19,7 +19,7 @@ from ..model.placement import base_pose
 from ..model.robots import Robot, Segment
 from ..model.socket import MATE, socket_local
 from .chains import pose_row, pose_witness, reaches_target, tool_frames
-from .kernels import kernels_for
+from .kernels import kernel_tier, kernels_for, tiered
 from .start import start_solution
 from .systems import (
     QUATERNION,
@@ -105,6 +105,7 @@ def reaches_both(robot1, segment, robot2, roll_deg, yaw2_deg, x, params, tol: fl
 def _solutions_at(system, targets: np.ndarray) -> np.ndarray | None:
     """Every start solution of ``system`` tracked to each complex target row (K, p): (K, S, n), or
     None where a path does not end at a regular solution of the target's problem."""
+    system = tiered(system, kernel_tier())[0]  # the same solutions from either tier's kernels
     start = start_solution(system)
     data = np.hstack([np.broadcast_to(start.p_star, targets.shape), targets])
     x, info = track(kernels_for(system).param, start.solutions, data, TrackerOptions())

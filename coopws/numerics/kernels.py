@@ -4,11 +4,20 @@ written once (atomically), imported, and compiled by numba for the signatures it
 process of a first use, ``start.prepare_first_use``); numba's ``cache=True`` keeps the machine code
 beside the module, so a second run, or another arm of the same structure, compiles nothing.
 ``kernels_for`` binds a structure's compiled steps to one system's coefficients.
+
+Two tiers where a system has a shared form (``PolynomialSystem.shared``: a pose arm's equations with
+every number a coefficient, one program for every 6-joint arm): ``tiered`` picks the system whose
+kernels a solver runs. A new arm answers at once with the shared kernels while its own, sparser and
+about twice as fast per path, compile in a process of their own for later runs (``COOPWS_KERNELS``
+chooses otherwise: ``specialised`` or ``shared`` always).
 """
 
 from __future__ import annotations
 
 import importlib.util
+import os
+import pickle
+import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +25,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from ..errors import InputError
 from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
 from .codegen import KERNEL_MODULES, kernel_source
@@ -75,6 +85,7 @@ class Kernels:
 
 
 _LOADED: dict[str, tuple[Steps, Steps]] = {}
+TIERS = ("auto", "specialised", "shared")
 
 
 def kernel_path(system: PolynomialSystem) -> Path:
@@ -117,6 +128,82 @@ def compile_aside(path: Path, from_witness: bool, from_the_end: bool = False) ->
         _compile(module, "param_", reverse=True)
 
 
+def _ready(path: Path) -> Path:
+    """The stamp a process leaves once the parameter homotopy's functions of ``path`` are in
+    numba's cache."""
+    return path.with_suffix(".ready")
+
+
+def _stamp_ready(path: Path) -> None:
+    if not _ready(path).exists():
+        try:
+            _ready(path).touch()
+        except OSError:  # a read-only cache: the kernels are there all the same
+            pass
+
+
+def kernels_ready(system: PolynomialSystem) -> bool:
+    """The parameter homotopy's kernels of ``system``'s structure are compiled (a process has
+    loaded or compiled them since the module was written)."""
+    return _ready(kernel_path(system)).exists()
+
+
+def compile_param(system: PolynomialSystem) -> None:
+    """Generate (if need be) and compile the parameter homotopy's functions of ``system``'s
+    structure into numba's cache (a process that compiles them meanwhile is waited for), and leave
+    the ready stamp."""
+    path = write_kernels(system)
+    with exclusive(path.with_suffix(".lock")):
+        _compile(_import_kernels(path), "param_")
+        _stamp_ready(path)
+
+
+def compile_in_background(system: PolynomialSystem) -> None:
+    """``compile_param`` of ``system`` (pickled to it) in a process of its own that outlives this
+    one, its output discarded: a failure there only leaves the stamp unwritten, and the next use
+    compiles the kernels itself."""
+    helper = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import pickle, sys; from coopws.numerics.kernels import compile_param; "
+            "compile_param(pickle.load(sys.stdin.buffer))",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # not stopped with this process or by its terminal's ^C
+    )
+    helper.stdin.write(pickle.dumps(system))
+    helper.stdin.close()
+
+
+def kernel_tier(default: str = "auto") -> str:
+    """$COOPWS_KERNELS, else ``default``: auto (``tiered``), specialised or shared."""
+    tier = os.environ.get("COOPWS_KERNELS", default)
+    if tier not in TIERS:
+        raise InputError("COOPWS_KERNELS", tier, f"must be one of {', '.join(TIERS)}")
+    return tier
+
+
+def tiered(system: PolynomialSystem, tier: str = "auto"):
+    """(the system whose kernels to run, the one to compile in the background or None) for
+    ``system`` and its shared form, if it has one. ``auto``: its own kernels where they are
+    compiled; else the shared ones where those are (its own compile aside); else its own now and
+    the shared ones aside, for the next arm. ``specialised``: its own always; ``shared``: the shared
+    form always."""
+    if system.shared is None or tier == "specialised":
+        return system, None
+    shared = system.shared()
+    if tier == "shared":
+        return shared, None
+    if kernels_ready(system):
+        return system, None
+    if kernels_ready(shared):
+        return shared, system
+    return system, shared
+
+
 def write_kernels(system: PolynomialSystem) -> Path:
     """The path of the generated module of ``system``, written first if it is not there yet."""
     path = kernel_path(system)
@@ -140,6 +227,7 @@ def kernels_for(system: PolynomialSystem) -> Kernels:
         with exclusive(path.with_suffix(".lock")):  # another process compiling it: wait, then load
             module = _import_kernels(write_kernels(system))
             _compile(module, "param_")
+            _stamp_ready(path)
 
         def steps(prefix):
             if not hasattr(module, f"{prefix}_newton"):

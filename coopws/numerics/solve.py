@@ -19,7 +19,7 @@ import numpy as np
 
 from ..files import cache_dir
 from .endgame import singular_endgame
-from .kernels import kernel_path, kernels_for
+from .kernels import compile_in_background, kernel_path, kernel_tier, kernels_for, tiered
 from .start import (
     StartSolution,
     generic_params,
@@ -246,16 +246,22 @@ _FIRST_USE = (
 
 
 @cache
-def solver_for(system: PolynomialSystem, seed: int = 0) -> Solver:
+def solver_for(system: PolynomialSystem, seed: int = 0, long_run: bool = False) -> Solver:
     """One solver (start solve, compiled kernels) per system and seed in this process. A first use,
-    which takes a while, says so on stderr (stdout stays clean for --json)."""
+    which takes a while, says so on stderr (stdout stays clean for --json).
+
+    Which kernels it runs (``kernels.tiered``): $COOPWS_KERNELS, else for a ``long_run`` (a study,
+    a reachability map) the system's own, compiled first if need be (every chunk on one program),
+    else ``auto``: a new arm answers at once with its kind's shared kernels where those are
+    compiled."""
     with _FIRST_USE:
-        return _prepared(system, seed)
+        return _prepared(system, seed, kernel_tier("specialised" if long_run else "auto"))
 
 
-def _prepared(system: PolynomialSystem, seed: int) -> Solver:
-    compile_kernels = not kernel_path(system).exists()
-    solve_start = not start_path(system, seed).exists()
+def _prepared(system: PolynomialSystem, seed: int, tier: str) -> Solver:
+    chosen, aside = tiered(system, tier)
+    compile_kernels = not kernel_path(chosen).exists()
+    solve_start = not start_path(chosen, seed).exists()
     if compile_kernels or solve_start:
         work = (
             "generating and compiling the kernels of its structure and " if compile_kernels else ""
@@ -266,5 +272,14 @@ def _prepared(system: PolynomialSystem, seed: int) -> Solver:
             file=sys.stderr,
             flush=True,
         )
-        prepare_first_use(system)
-    return Solver(system, seed)
+        prepare_first_use(chosen)
+    solver = Solver(chosen, seed)
+    if aside is not None:
+        which = "its own kernels" if aside is system else "the kernels every arm of its kind shares"
+        print(
+            f"coopws: compiling {which} in the background for later runs ({system.name})",
+            file=sys.stderr,
+            flush=True,
+        )
+        compile_in_background(aside)
+    return solver

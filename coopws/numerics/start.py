@@ -23,7 +23,7 @@ import numpy as np
 
 from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
-from .kernels import compile_aside, kernel_path, kernels_for, write_kernels
+from .kernels import compile_aside, kernel_path, kernel_tier, kernels_for, tiered, write_kernels
 from .tracker import TRACK_RANGE_SIG, ReturnCode, TrackerOptions, track_range
 from .tracking import refine, track
 
@@ -324,7 +324,10 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
         solutions, loop_stats = monodromy_complete(
             system, p_star, solutions, rng, WITNESS_QUIET_LOOPS, WITNESS_MAX_LOOPS
         )
-        expected = math.prod(start_solution(f, seed).count for f in system.factors)
+        # a factor's count is its shared form's too: whichever is compiled counts
+        expected = math.prod(
+            start_solution(tiered(f, kernel_tier())[0], seed).count for f in system.factors
+        )
         if system.factors and solutions.shape[0] < expected:  # the loops stopped short
             if kernels_for(system).total_degree is None:  # a written system has no such run
                 raise RuntimeError(

@@ -100,7 +100,7 @@ def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.nda
     r1 = config.r1
     # poses proven beyond reach (``model.reach_bound``) have m = 0 without a path
     live = ~unreachable_poses(r1, rows[:, :3], rotation_matrices(rows))
-    res1 = solver_for(pose_system(r1), config.seed).solve(rows[live])
+    res1 = solver_for(pose_system(r1), config.seed, long_run=True).solve(rows[live])
     c1 = scatter_counts(pose_counts(res1, r1, rows[live])[0], live)
     T = rows.shape[0]
     H, Y, D = len(config.r2), len(config.yaw2_deg), len(config.delta)
@@ -118,7 +118,7 @@ def compute_chunk(config: PoseStudyConfig, rows: np.ndarray) -> dict[str, np.nda
     inside = c1.m > 0  # W∩ ⊂ W1, and Wf needs an in-limit robot-1 configuration
     frames = _frames(rows[inside])
     for h, r2 in enumerate(config.r2):
-        solver2 = solver_for(pose_system(r2), config.seed)
+        solver2 = solver_for(pose_system(r2), config.seed, long_run=True)
         for y, yaw in enumerate(config.yaw2_deg):
             for d, delta in enumerate(config.delta):
                 local = frames_to_local(frames, pose_matrix(delta, yaw))
@@ -195,7 +195,7 @@ def pose_study(
 
     def warm_up():
         for robot in (config.r1, *config.r2):
-            solver_for(pose_system(robot), config.seed)
+            solver_for(pose_system(robot), config.seed, long_run=True)
 
     reused = run_units(
         directory,

@@ -192,7 +192,7 @@ def compute_block(config: ReachConfig, grid: Grid, block: int, voxels: np.ndarra
     poses = sample_poses(config, grid, block, voxels)
     # poses proven unreachable keep m = 0 untracked; the samples do not depend on the test
     live = ~unreachable_poses(config.robot, poses[:, :3], rotation_matrices(poses))
-    result = solver_for(pose_system(config.robot), config.seed).solve(poses[live])
+    result = solver_for(pose_system(config.robot), config.seed, long_run=True).solve(poses[live])
     counts, _ = pose_counts(result, config.robot, poses[live])
     m, postures, failed = (np.zeros(poses.shape[0]) for _ in range(3))
     m[live], postures[live], failed[live] = counts.m, counts.postures, counts.failed
@@ -244,7 +244,7 @@ def reach_map(
         label=config.robot.name,
         workers=workers,
         dask=dask,
-        warm_up=lambda: solver_for(pose_system(config.robot), config.seed),
+        warm_up=lambda: solver_for(pose_system(config.robot), config.seed, long_run=True),
         quiet=quiet,
     )
     _finish(config, grid, directory, time.perf_counter() - began, reused)
