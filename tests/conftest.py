@@ -3,6 +3,9 @@ import tempfile
 
 # One kernel/start cache for the whole test session, outside the user's ~/.cache.
 os.environ.setdefault("COOPWS_CACHE", os.path.join(tempfile.gettempdir(), "coopws-test-cache"))
+# Pose arms run the kernels every 6-joint arm shares: one compile for the suite, not one per arm.
+# tests/test_tiers.py shows the specialised kernels give the same endpoints and tests the choice.
+os.environ.setdefault("COOPWS_KERNELS", "shared")
 
 # `make test` hands whole files to its two workers in collection order (--no-loadscope-reorder):
 # the heaviest first, so that none of them starts last and runs alone while the other worker idles.

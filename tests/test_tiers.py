@@ -1,0 +1,152 @@
+"""The two tiers of a pose arm's kernels (``kernels.tiered``): the program every 6-joint arm shares,
+which answers a new arm at once, and the arm's own sparser one, compiled aside. Both give the same
+endpoints; the choice between them follows what is compiled and $COOPWS_KERNELS."""
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coopws import api
+from coopws.errors import InputError
+from coopws.model.robot_files import parse_robot
+from coopws.numerics import kernels, solve
+from coopws.numerics.kernels import (
+    compile_in_background,
+    kernel_path,
+    kernel_tier,
+    kernels_ready,
+    tiered,
+)
+from coopws.numerics.solve import Solver
+from coopws.numerics.systems import ik_system, pose_system
+from coopws.numerics.tracker import ReturnCode
+
+from . import oracle_pose as oracle
+from .oracle_pose import pose_rows
+from .support import arm_toml, random_arm
+
+ROBOTS = Path(__file__).resolve().parents[1] / "coopws" / "data" / "robots"
+
+
+def _random_pose_arm(seed):
+    rng = np.random.default_rng(seed)
+    return parse_robot(arm_toml(random_arm(rng, joints=6), f"tiers6r{seed}"), "tiers6r.toml")
+
+
+def test_every_six_joint_arm_shares_one_program_in_the_shared_tier():
+    """The shared form of a UR, an IRB 120, a PUMA, a URDF arm and a random general 6R is one
+    structure (one kernel module); their own forms, with right angles written in, differ."""
+    arms = [api.load_robot(n) for n in ("ur5-pose", "irb120-pose", "puma560-pose")]
+    arms += [api.load_robot("ur5-urdf-pose"), _random_pose_arm(3)]
+    shared = {kernel_path(pose_system(r, shared=True)) for r in arms}
+    own = {kernel_path(pose_system(r)) for r in arms}
+    assert len(shared) == 1 and len(own) == len(arms)
+    # the same equations: every entry of the arm's transforms is data, its zeros included
+    ur5 = pose_system(arms[0])
+    assert len(ur5.shared().coefficients) == 96 > len(ur5.coefficients)
+    assert {v for _, v in ur5.shared().coefficients} >= {0.0, 1.0}
+
+
+def test_the_two_tiers_give_the_same_endpoints():
+    """ur5-pose at 300 FK poses of in-limit configurations and 300 poses in its box x SO(3): the
+    same codes, and endpoints equal to 1e-12, or to their condition number times the unit roundoff
+    where that is larger (the programs evaluate the same polynomials in another order, so a refined
+    endpoint moves by its forward error: a few of these poses are within 1e-5 of a singularity)."""
+    rows, conv, tool = oracle.load_arm(ROBOTS / "ur5-pose.toml")
+    T, _ = oracle.random_targets(rows, conv, tool, 600, np.random.default_rng(11))
+    params = pose_rows(T)
+    own = pose_system(api.load_robot("ur5-pose"))
+    a, b = Solver(own), Solver(own.shared())
+    np.testing.assert_allclose(a.start.p_star, b.start.p_star, rtol=0, atol=0)
+    np.testing.assert_allclose(a.start.solutions, b.start.solutions, rtol=0, atol=1e-12)
+    ra, rb = a.solve(params), b.solve(params)
+    np.testing.assert_array_equal(ra.codes, rb.codes)
+    ok = ra.codes == ReturnCode.SUCCESS
+    assert ok.sum() > 0.9 * ok.size
+    moved = np.abs(ra.x - rb.x).max(axis=-1)[ok]
+    np.testing.assert_array_less(moved, np.maximum(1e-12, ra.cond[ok] * np.finfo(float).eps))
+    assert np.quantile(moved, 0.99) < 1e-13
+    assert 0 < np.count_nonzero(api.solve_poses("ur5-pose", params).counts.m)
+
+
+def _stamp(system):
+    path = kernel_path(system)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    kernels._ready(path).touch()
+
+
+def test_auto_runs_the_compiled_tier_and_compiles_the_other_aside(monkeypatch, tmp_path):
+    """auto: the arm's own kernels once compiled; else the shared ones where those are, its own
+    compiled aside; else its own now and the shared ones aside. specialised and shared choose
+    always; a position system has one tier."""
+    monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
+    own = pose_system(_random_pose_arm(4))
+    shared = own.shared()
+    assert tiered(own, "auto") == (own, shared)
+    _stamp(shared)
+    assert tiered(own, "auto") == (shared, own)
+    assert tiered(own, "specialised") == (own, None) and tiered(own, "shared") == (shared, None)
+    _stamp(own)
+    assert tiered(own, "auto") == (own, None)
+    planar = ik_system(api.load_robot("planar2"))
+    assert tiered(planar, "shared") == (planar, None)
+
+
+def test_kernel_tier_reads_the_environment_and_refuses_other_values(monkeypatch):
+    monkeypatch.delenv("COOPWS_KERNELS", raising=False)
+    assert kernel_tier() == "auto" and kernel_tier("specialised") == "specialised"
+    monkeypatch.setenv("COOPWS_KERNELS", "shared")
+    assert kernel_tier("specialised") == "shared"
+    monkeypatch.setenv("COOPWS_KERNELS", "fast")
+    with pytest.raises(InputError, match="COOPWS_KERNELS.*auto, specialised, shared.*'fast'"):
+        kernel_tier()
+
+
+def test_a_bad_tier_is_one_line_and_exit_2(tmp_path):
+    env = {"COOPWS_KERNELS": "fastest", "COOPWS_CACHE": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    args = ["solve", "ur5-pose", "0.3", "0.1", "0.4", "--rpy", "0", "90", "0"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "coopws", *args], capture_output=True, text=True, env=env
+    )
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and "COOPWS_KERNELS" in proc.stderr, proc.stderr
+    assert "fastest" in proc.stderr and not (tmp_path / "kernels").exists()
+
+
+def test_a_new_arm_answers_with_the_shared_kernels_and_compiles_its_own_aside(monkeypatch, capsys):
+    """With the shared kernels compiled and the arm's own not, the solver runs the shared form,
+    says so, and hands the arm's own system to the background compile; its answer is the
+    closed-form-free FK check's: every in-limit configuration that generated the pose."""
+    monkeypatch.setenv("COOPWS_KERNELS", "auto")
+    arm = _random_pose_arm(5)
+    own = pose_system(arm)
+    assert not kernels_ready(own)
+    Solver(own.shared())  # the shared kernels compiled (the suite's tier)
+    aside = []
+    monkeypatch.setattr(solve, "compile_in_background", aside.append)
+    solver = solve._prepared(own, 0, "auto")
+    assert solver.system.digest == own.shared().digest and aside == [own]
+    assert "compiling its own kernels in the background" in capsys.readouterr().err
+    q = np.array([[0.3, -0.4, 0.5, 0.2, -0.6, 0.1]])
+    T = arm.fk_pose(q)
+    result = solver.solve(pose_rows(T))
+    ok = result.codes[0] == ReturnCode.SUCCESS
+    angles = np.angle(result.x[0, ok][:, 0::2] + 1j * result.x[0, ok][:, 1::2])
+    wrapped = (angles - (q + arm.offsets_rad) + np.pi) % (2 * np.pi) - np.pi
+    assert np.abs(wrapped).max(axis=1).min() < 1e-8
+
+
+def test_the_background_compile_leaves_the_kernels_ready(monkeypatch, tmp_path):
+    """A process of its own generates and compiles the kernels from the pickled system and leaves
+    the ready stamp; this process then loads them."""
+    monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
+    system = ik_system(api.load_robot("planar2"))
+    compile_in_background(system)
+    deadline = time.monotonic() + 600
+    while not kernels_ready(system) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert kernels_ready(system) and kernel_path(system).is_file()
