@@ -22,31 +22,42 @@ import numba
 import numpy as np
 
 from coopws import api
+from coopws.numerics.solve import Solver
+from coopws.numerics.systems import pose_system
 from tests import oracle_pose as oracle
 from tests.oracle_pose import DELTA, UR, arm, limit_distance, oracle_solutions, pose_rows
 from tests.oracle_pose_batch import composed_counts, solutions_batch
 from tests.test_pose_failure import expected
 
 ROBOTS = Path(__file__).parent.parent / "coopws" / "data" / "robots"
+# the figures are the arms' own kernels' (``kernels.tiered``); per_path times the shared ones beside
+os.environ.setdefault("COOPWS_KERNELS", "specialised")
 
 
 def per_path(figures: dict) -> None:
-    """ur5-pose µs per path on one thread (10^4 FK poses, after a warm-up) and the closed form's
-    µs per pose on the same poses."""
+    """ur5-pose µs per path on one thread (10^4 FK poses, after a warm-up) with its own kernels and
+    with those every 6-joint arm shares (``kernels.tiered``), and the closed form's µs per pose on
+    the same poses."""
     rows, conv, tool = oracle.load_arm(ROBOTS / "ur5-pose.toml")
     rng = np.random.default_rng(1)
     T = oracle.dh_fk(rows, oracle.random_in_limit_configurations(rows, 10_000, rng), conv, tool)
     poses = pose_rows(T)
-    api.solve_poses("ur5-pose", poses[:100])
+    own = pose_system(api.load_robot("ur5-pose"))
     threads = numba.get_num_threads()
-    for n in (1, threads):
-        numba.set_num_threads(n)
-        began = time.perf_counter()
-        sol = api.solve_poses("ur5-pose", poses)
-        seconds = time.perf_counter() - began
-        figures[f"ur5-pose µs/path, {n} thread(s)"] = 1e6 * seconds / sol.result.paths
-        figures[f"ur5-pose poses/s, {n} thread(s)"] = len(poses) / seconds
-    figures["ur5-pose mean steps per path"] = float(sol.result.steps.mean())
+    for label, system in (("", own), (", shared kernels", own.shared())):
+        solver = Solver(system)
+        solver.solve(poses[:100])
+        for n in (1, threads) if not label else (1,):
+            numba.set_num_threads(n)
+            began = time.perf_counter()
+            result = solver.solve(poses)
+            seconds = time.perf_counter() - began
+            figures[f"ur5-pose µs/path{label}, {n} thread(s)"] = 1e6 * seconds / result.paths
+            if not label:
+                figures[f"ur5-pose poses/s, {n} thread(s)"] = len(poses) / seconds
+        numba.set_num_threads(threads)
+        if not label:
+            figures["ur5-pose mean steps per path"] = float(result.steps.mean())
     began = time.perf_counter()
     for t in T[:2000]:
         oracle.ur_ik(*UR["ur5-pose"], t)
@@ -125,26 +136,40 @@ def coupled_cost(poses, grasp, decomposed) -> tuple[float, int]:
 
 
 def first_use(figures: dict) -> None:
-    """Seconds to the first answer of a new 6-axis arm in a fresh process: with an empty kernel
-    cache for its structure (a random general 6R; the trackers compiled), and with another arm of
-    its structure cached."""
-    script = (
+    """Seconds to the first answer of a new 6-axis arm (a random general 6R) in a fresh process,
+    the trackers compiled as ``make install`` leaves them: with no kernels cached (its own compiled
+    for the answer, the shared ones then in the background), and with another arm's kernels cached
+    (the shared ones answer; its own compile in the background)."""
+    seed_arm = (  # the random 6R arm of the seed argv[1]
         "import sys, numpy as np; sys.path.insert(0, '.'); "
         "from tests.support import arm_toml, random_arm; "
-        "from coopws.model.robot_files import parse_robot; from coopws import api; "
+        "from coopws.model.robot_files import parse_robot; "
         "arm = parse_robot(arm_toml(random_arm(np.random.default_rng(int(sys.argv[1])), joints=6), "
         "'bench6r' + sys.argv[1]), 'bench6r.toml'); "
+    )
+    script = seed_arm + (
+        "from coopws import api; "
         "T = arm.fk_pose(np.zeros((1, 6))); api.solve_poses(arm, T[:, :3, 3], T[:, :3, :3])"
+    )
+    wait = seed_arm + (  # the background compile of the seed's arm finished (its lock waited for)
+        "from coopws.numerics.kernels import compile_param; "
+        "from coopws.numerics.systems import pose_system; s = pose_system(arm); "
+        "compile_param(s.shared() if sys.argv[2] == 'shared' else s)"
     )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, COOPWS_CACHE=cache)
+        env.pop("COOPWS_KERNELS", None)
         warm = "from coopws.numerics.tracking import compile_trackers; compile_trackers()"
         subprocess.run([sys.executable, "-c", warm], env=env, check=True)  # as make install does
-        for label, seed in (("empty structure cache", 1), ("structure cached", 2)):
+        for label, seed, aside in (
+            ("no kernels cached", 1, "shared"),
+            ("another arm's kernels cached", 2, "own"),
+        ):
             began = time.perf_counter()
             subprocess.run([sys.executable, "-c", script, str(seed)], env=env, check=True,
                            capture_output=True)  # fmt: skip
             figures[f"first use of a 6-axis arm, {label} (s)"] = time.perf_counter() - began
+            subprocess.run([sys.executable, "-c", wait, str(seed), aside], env=env, check=True)
 
 
 def reach_map(figures: dict) -> None:
