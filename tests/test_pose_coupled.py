@@ -56,7 +56,7 @@ def test_coupled_counts_are_the_composed_closed_forms(name1, name2, case, poses)
     # the system's own equations (evaluated here by sympy, not by the kernels)
     system = system_of(name1, name2, case)
     start = start_solution(system)
-    factors = [start_solution(f).count for f in system.factors]
+    factors = [start_solution(f.shared()).count for f in system.factors]  # the suite's tier
     assert start.count == factors[0] * factors[1]
     values = dict(system.coefficients)
     symbols = {str(v): v for e in system.equations for v in e.free_symbols}
