@@ -8,8 +8,8 @@ beside the module, so a second run, or another arm of the same structure, compil
 Two tiers where a system has a shared form (``PolynomialSystem.shared``: a pose arm's equations with
 every number a coefficient, one program for every 6-joint arm): ``tiered`` picks the system whose
 kernels a solver runs. A new arm answers at once with the shared kernels while its own, sparser and
-about twice as fast per path, compile in a process of their own for later runs (``COOPWS_KERNELS``
-chooses otherwise: ``specialised`` or ``shared`` always).
+faster per path (BENCHMARKS.md, session 15), compile in a process of their own for later runs
+(``COOPWS_KERNELS`` chooses otherwise: ``specialised`` or ``shared`` always).
 """
 
 from __future__ import annotations
@@ -144,8 +144,10 @@ def _stamp_ready(path: Path) -> None:
 
 def kernels_ready(system: PolynomialSystem) -> bool:
     """The parameter homotopy's kernels of ``system``'s structure are compiled (a process has
-    loaded or compiled them since the module was written)."""
-    return _ready(kernel_path(system)).exists()
+    loaded or compiled them since the module was written; in a read-only cache, the module is
+    there)."""
+    path = kernel_path(system)
+    return _ready(path).exists() or (path.exists() and not os.access(path.parent, os.W_OK))
 
 
 def compile_param(system: PolynomialSystem) -> None:
@@ -158,17 +160,40 @@ def compile_param(system: PolynomialSystem) -> None:
         _stamp_ready(path)
 
 
-def compile_in_background(system: PolynomialSystem) -> None:
+def failed_compile(system: PolynomialSystem) -> Path | None:
+    """The error report a background compile of ``system``'s kernels left, if it failed (no other
+    is started while it is there: delete it to try again)."""
+    report = kernel_path(system).with_suffix(".failed")
+    return report if report.exists() else None
+
+
+# the helper of ``compile_in_background``: any error, its import's included, goes to argv[1]
+_COMPILE_IN_BACKGROUND = """import sys, traceback
+try:
+    import os, pickle
+    os.nice(10)  # the answer of the process that started it comes first
+    from coopws.numerics.kernels import compile_param
+    compile_param(pickle.load(sys.stdin.buffer))
+except BaseException:
+    with open(sys.argv[1], "w") as report:
+        report.write(traceback.format_exc())
+    raise
+"""
+
+
+def compile_in_background(system: PolynomialSystem) -> subprocess.Popen | None:
     """``compile_param`` of ``system`` (pickled to it) in a process of its own that outlives this
-    one, its output discarded: a failure there only leaves the stamp unwritten, and the next use
-    compiles the kernels itself."""
+    one, at a lower priority; a failure leaves its report (``failed_compile``), a killed process
+    nothing (the next use starts another). None where the cache is not writable."""
+    path = kernel_path(system)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    if not os.access(path.parent, os.W_OK):
+        return None
     helper = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import pickle, sys; from coopws.numerics.kernels import compile_param; "
-            "compile_param(pickle.load(sys.stdin.buffer))",
-        ],
+        [sys.executable, "-c", _COMPILE_IN_BACKGROUND, str(path.with_suffix(".failed"))],
         stdin=subprocess.PIPE,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -176,6 +201,7 @@ def compile_in_background(system: PolynomialSystem) -> None:
     )
     helper.stdin.write(pickle.dumps(system))
     helper.stdin.close()
+    return helper
 
 
 def kernel_tier(default: str = "auto") -> str:
@@ -186,17 +212,21 @@ def kernel_tier(default: str = "auto") -> str:
     return tier
 
 
-def tiered(system: PolynomialSystem, tier: str = "auto"):
+def tiered(
+    system: PolynomialSystem, tier: str = "auto"
+) -> tuple[PolynomialSystem, PolynomialSystem | None]:
     """(the system whose kernels to run, the one to compile in the background or None) for
     ``system`` and its shared form, if it has one. ``auto``: its own kernels where they are
     compiled; else the shared ones where those are (its own compile aside); else its own now and
     the shared ones aside, for the next arm. ``specialised``: its own always; ``shared``: the shared
-    form always."""
+    form always. An arm with no exact zero or right angle has one program for both."""
     if system.shared is None or tier == "specialised":
         return system, None
     shared = system.shared()
     if tier == "shared":
         return shared, None
+    if kernel_path(shared) == kernel_path(system):
+        return system, None
     if kernels_ready(system):
         return system, None
     if kernels_ready(shared):

@@ -19,7 +19,14 @@ import numpy as np
 
 from ..files import cache_dir
 from .endgame import singular_endgame
-from .kernels import compile_in_background, kernel_path, kernel_tier, kernels_for, tiered
+from .kernels import (
+    compile_in_background,
+    failed_compile,
+    kernel_tier,
+    kernels_for,
+    kernels_ready,
+    tiered,
+)
 from .start import (
     StartSolution,
     generic_params,
@@ -260,12 +267,10 @@ def solver_for(system: PolynomialSystem, seed: int = 0, long_run: bool = False) 
 
 def _prepared(system: PolynomialSystem, seed: int, tier: str) -> Solver:
     chosen, aside = tiered(system, tier)
-    compile_kernels = not kernel_path(chosen).exists()
+    compile_kernels = not kernels_ready(chosen)
     solve_start = not start_path(chosen, seed).exists()
     if compile_kernels or solve_start:
-        work = (
-            "generating and compiling the kernels of its structure and " if compile_kernels else ""
-        )
+        work = "compiling the kernels of its structure and " if compile_kernels else ""
         print(
             f"coopws: preparing {system.name} for its first use: {work}solving its start system"
             f" (once; cached in {cache_dir()})",
@@ -276,10 +281,18 @@ def _prepared(system: PolynomialSystem, seed: int, tier: str) -> Solver:
     solver = Solver(chosen, seed)
     if aside is not None:
         which = "its own kernels" if aside is system else "the kernels every arm of its kind shares"
-        print(
-            f"coopws: compiling {which} in the background for later runs ({system.name})",
-            file=sys.stderr,
-            flush=True,
-        )
-        compile_in_background(aside)
+        report = failed_compile(aside)
+        if report is not None:
+            print(
+                f"coopws: compiling {which} ({system.name}) failed before: {report} says why;"
+                " delete it to try again",
+                file=sys.stderr,
+                flush=True,
+            )
+        elif compile_in_background(aside) is not None:
+            print(
+                f"coopws: compiling {which} in the background for later runs ({system.name})",
+                file=sys.stderr,
+                flush=True,
+            )
     return solver

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
-from .kernels import compile_aside, kernel_path, kernel_tier, kernels_for, tiered, write_kernels
+from .kernels import compile_aside, kernel_tier, kernels_for, kernels_ready, tiered, write_kernels
 from .tracker import TRACK_RANGE_SIG, ReturnCode, TrackerOptions, track_range
 from .tracking import refine, track
 
@@ -233,8 +233,8 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     and, for a total-degree start or a homotopy without lane steps, the scalar tracker. Then it
     waits for the lane tracker, takes what is left of the total-degree functions from the other end
     (loading from the cache what the helper has finished) and stops the helper. Only for a system
-    whose kernels are not written yet."""
-    if kernel_path(system).exists():
+    whose kernels are not compiled yet (``kernels.kernels_ready``)."""
+    if kernels_ready(system):
         return
     from_witness = system.witness is not None
     path = write_kernels(system)

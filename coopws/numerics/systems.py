@@ -360,9 +360,9 @@ def pose_system(robot: Robot, shared: bool = False) -> PolynomialSystem:
 
     The equations keep the chain's products unexpanded, with the arm's numbers as coefficient
     symbols: every arm with the same zero entries in its transforms shares one compiled program;
-    with ``shared``, every arm does (its zeros are coefficients too: the first tier, about twice
-    the specialised program's time per path). The start is a random complex configuration and its
-    pose, completed by monodromy."""
+    with ``shared``, every arm does (its zeros are coefficients too: the program a new arm answers
+    with, slower per path than its own, ``kernels.tiered``). The start is a random complex
+    configuration and its pose, completed by monodromy."""
     _check_pose_arm(robot)
     c, s = _cs_symbols(1, 6)
     A, B_inv, coefficients = split_chain(robot, c, s, snap=not shared)
