@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import math
+import os
 import re
 import sys
 from fractions import Fraction
@@ -360,6 +361,10 @@ def main(argv=None) -> int:
     try:
         from .study_verbs import handlers
 
+        if "COOPWS_KERNELS" in os.environ:  # refused before any output is begun
+            from ..numerics.kernels import kernel_tier
+
+            kernel_tier()
         {
             "robots": robots_verb.cmd_robots,
             "solve": cmd_solve,
