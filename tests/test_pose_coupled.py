@@ -13,6 +13,7 @@ import sympy as sp
 
 from coopws import api
 from coopws.numerics.coupled_pose import coupled_pose_system
+from coopws.numerics.kernels import kernel_tier, tiered
 from coopws.numerics.start import start_solution
 
 from .oracle_pose import DELTA, arm, pose_rows, targets
@@ -56,7 +57,7 @@ def test_coupled_counts_are_the_composed_closed_forms(name1, name2, case, poses)
     # the system's own equations (evaluated here by sympy, not by the kernels)
     system = system_of(name1, name2, case)
     start = start_solution(system)
-    factors = [start_solution(f.shared()).count for f in system.factors]  # the suite's tier
+    factors = [start_solution(tiered(f, kernel_tier())[0]).count for f in system.factors]
     assert start.count == factors[0] * factors[1]
     values = dict(system.coefficients)
     symbols = {str(v): v for e in system.equations for v in e.free_symbols}

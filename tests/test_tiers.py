@@ -2,9 +2,10 @@
 which answers a new arm at once, and the arm's own sparser one, compiled aside. Both give the same
 endpoints; the choice between them follows what is compiled and $COOPWS_KERNELS."""
 
+import pickle
 import subprocess
 import sys
-import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from coopws.model.robot_files import parse_robot
 from coopws.numerics import kernels, solve
 from coopws.numerics.kernels import (
     compile_in_background,
+    failed_compile,
     kernel_path,
     kernel_tier,
     kernels_ready,
@@ -115,19 +117,55 @@ def test_a_bad_tier_is_one_line_and_exit_2(tmp_path):
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and "COOPWS_KERNELS" in proc.stderr, proc.stderr
     assert "fastest" in proc.stderr and not (tmp_path / "kernels").exists()
+    out = tmp_path / "maps"
+    reach = ["reach", "ur5-pose", "--voxel", "0.5", "--orientations", "2", "--out", str(out)]
+    proc = subprocess.run(
+        [sys.executable, "-m", "coopws", *reach], capture_output=True, text=True, env=env
+    )
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "COOPWS_KERNELS" in proc.stderr
+    assert not out.exists(), list(out.rglob("*"))
+
+
+def test_long_runs_ask_for_the_arms_own_kernels_and_answers_for_either(monkeypatch):
+    """Studies and maps (``long_run``) run one program per arm; a single answer takes what is
+    compiled; $COOPWS_KERNELS overrides both."""
+    asked = []
+    monkeypatch.setattr(solve, "_prepared", lambda system, seed, tier: asked.append(tier))
+    monkeypatch.delenv("COOPWS_KERNELS", raising=False)
+    system = pose_system(_random_pose_arm(6))
+    solve.solver_for(system, seed=1, long_run=True)
+    solve.solver_for(system, seed=2)
+    monkeypatch.setenv("COOPWS_KERNELS", "shared")
+    solve.solver_for(system, seed=3, long_run=True)
+    assert asked == ["specialised", "auto", "shared"]
+
+
+def test_an_arm_whose_two_forms_are_one_program_compiles_nothing_aside(monkeypatch, tmp_path):
+    monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
+    own = pose_system(_random_pose_arm(4))
+    same = replace(own, shared=lambda: own)
+    assert tiered(same, "auto") == (same, None)
+
+
+def test_a_pose_system_reaches_the_background_process_whole():
+    """What ``compile_in_background`` pickles to its process: the same digest, structure and
+    shared form on the other side."""
+    own = pose_system(api.load_robot("ur5-pose"))
+    back = pickle.loads(pickle.dumps(own))
+    assert back.digest == own.digest and kernel_path(back) == kernel_path(own)
+    assert kernel_path(back.shared()) == kernel_path(own.shared())
 
 
 def test_a_new_arm_answers_with_the_shared_kernels_and_compiles_its_own_aside(monkeypatch, capsys):
     """With the shared kernels compiled and the arm's own not, the solver runs the shared form,
     says so, and hands the arm's own system to the background compile; its answer is the
     closed-form-free FK check's: every in-limit configuration that generated the pose."""
-    monkeypatch.setenv("COOPWS_KERNELS", "auto")
     arm = _random_pose_arm(5)
     own = pose_system(arm)
     assert not kernels_ready(own)
     Solver(own.shared())  # the shared kernels compiled (the suite's tier)
     aside = []
-    monkeypatch.setattr(solve, "compile_in_background", aside.append)
+    monkeypatch.setattr(solve, "compile_in_background", lambda s: aside.append(s) or s)
     solver = solve._prepared(own, 0, "auto")
     assert solver.system.digest == own.shared().digest and aside == [own]
     assert "compiling its own kernels in the background" in capsys.readouterr().err
@@ -145,8 +183,34 @@ def test_the_background_compile_leaves_the_kernels_ready(monkeypatch, tmp_path):
     the ready stamp; this process then loads them."""
     monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
     system = ik_system(api.load_robot("planar2"))
-    compile_in_background(system)
-    deadline = time.monotonic() + 600
-    while not kernels_ready(system) and time.monotonic() < deadline:
-        time.sleep(0.5)
-    assert kernels_ready(system) and kernel_path(system).is_file()
+    assert compile_in_background(system).wait(timeout=600) == 0
+    assert kernels_ready(system) and failed_compile(system) is None
+    assert kernels.kernels_for(system).param is not None
+
+
+def test_a_failed_background_compile_leaves_its_report_and_is_not_started_again(
+    monkeypatch, tmp_path, capsys
+):
+    """The helper's error goes to the report; while the report is there, a new arm answers with
+    the shared kernels, names the report and starts no other helper."""
+    report = tmp_path / "k.failed"
+    proc = subprocess.run(
+        [sys.executable, "-c", kernels._COMPILE_IN_BACKGROUND, str(report)],
+        input=pickle.dumps("not a system"),
+        capture_output=True,
+    )
+    assert proc.returncode != 0 and "AttributeError" in report.read_text()
+    arm = _random_pose_arm(5)
+    own = pose_system(arm)
+    Solver(own.shared())
+    kernel_path(own).parent.mkdir(parents=True, exist_ok=True)
+    kernel_path(own).with_suffix(".failed").write_text("Traceback: numba said no")
+    started = []
+    monkeypatch.setattr(solve, "compile_in_background", lambda s: started.append(s) or s)
+    solver = solve._prepared(own, 0, "auto")
+    assert solver.system.digest == own.shared().digest and started == []
+    err = capsys.readouterr().err
+    assert "failed before" in err and str(kernel_path(own).with_suffix(".failed")) in err
+    kernel_path(own).with_suffix(".failed").unlink()
+    solve._prepared(own, 0, "auto")
+    assert started == [own]
