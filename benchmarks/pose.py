@@ -35,29 +35,34 @@ os.environ.setdefault("COOPWS_KERNELS", "specialised")
 
 
 def per_path(figures: dict) -> None:
-    """ur5-pose µs per path on one thread (10^4 FK poses, after a warm-up) with its own kernels and
-    with those every 6-joint arm shares (``kernels.tiered``), and the closed form's µs per pose on
-    the same poses."""
+    """ur5-pose µs per path on one thread (10^4 FK poses, after a warm-up; ``api.solve_poses``,
+    counts included), the tracking alone with the arm's own kernels and with those every 6-joint
+    arm shares (``kernels.tiered``), and the closed form's µs per pose on the same poses."""
     rows, conv, tool = oracle.load_arm(ROBOTS / "ur5-pose.toml")
     rng = np.random.default_rng(1)
     T = oracle.dh_fk(rows, oracle.random_in_limit_configurations(rows, 10_000, rng), conv, tool)
     poses = pose_rows(T)
-    own = pose_system(api.load_robot("ur5-pose"))
+    api.solve_poses("ur5-pose", poses[:100])
     threads = numba.get_num_threads()
-    for label, system in (("", own), (", shared kernels", own.shared())):
+    for n in (1, threads):
+        numba.set_num_threads(n)
+        began = time.perf_counter()
+        sol = api.solve_poses("ur5-pose", poses)
+        seconds = time.perf_counter() - began
+        figures[f"ur5-pose µs/path, {n} thread(s)"] = 1e6 * seconds / sol.result.paths
+        figures[f"ur5-pose poses/s, {n} thread(s)"] = len(poses) / seconds
+    figures["ur5-pose mean steps per path"] = float(sol.result.steps.mean())
+    numba.set_num_threads(1)
+    own = pose_system(api.load_robot("ur5-pose"))
+    for label, system in (("own", own), ("shared", own.shared())):
         solver = Solver(system)
         solver.solve(poses[:100])
-        for n in (1, threads) if not label else (1,):
-            numba.set_num_threads(n)
-            began = time.perf_counter()
-            result = solver.solve(poses)
-            seconds = time.perf_counter() - began
-            figures[f"ur5-pose µs/path{label}, {n} thread(s)"] = 1e6 * seconds / result.paths
-            if not label:
-                figures[f"ur5-pose poses/s, {n} thread(s)"] = len(poses) / seconds
-        numba.set_num_threads(threads)
-        if not label:
-            figures["ur5-pose mean steps per path"] = float(result.steps.mean())
+        began = time.perf_counter()
+        result = solver.solve(poses)
+        seconds = time.perf_counter() - began
+        key = f"ur5-pose tracking µs/path, {label} kernels, 1 thread"
+        figures[key] = 1e6 * seconds / result.paths
+    numba.set_num_threads(threads)
     began = time.perf_counter()
     for t in T[:2000]:
         oracle.ur_ik(*UR["ur5-pose"], t)
