@@ -157,9 +157,9 @@ def first_use(figures: dict) -> None:
         "T = arm.fk_pose(np.zeros((1, 6))); api.solve_poses(arm, T[:, :3, 3], T[:, :3, :3])"
     )
     wait = seed_arm + (  # the background compile of the seed's arm finished (its lock waited for)
-        "from coopws.numerics.kernels import compile_param; "
+        "from coopws.numerics.kernels import kernels_for; "
         "from coopws.numerics.systems import pose_system; s = pose_system(arm); "
-        "compile_param(s.shared() if sys.argv[2] == 'shared' else s)"
+        "kernels_for(s.shared() if sys.argv[2] == 'shared' else s)"
     )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, COOPWS_CACHE=cache)

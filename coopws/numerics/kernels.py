@@ -150,16 +150,6 @@ def kernels_ready(system: PolynomialSystem) -> bool:
     return _ready(path).exists() or (path.exists() and not os.access(path.parent, os.W_OK))
 
 
-def compile_param(system: PolynomialSystem) -> None:
-    """Generate (if need be) and compile the parameter homotopy's functions of ``system``'s
-    structure into numba's cache (a process that compiles them meanwhile is waited for), and leave
-    the ready stamp."""
-    path = write_kernels(system)
-    with exclusive(path.with_suffix(".lock")):
-        _compile(_import_kernels(path), "param_")
-        _stamp_ready(path)
-
-
 def failed_compile(system: PolynomialSystem) -> Path | None:
     """The error report a background compile of ``system``'s kernels left, if it failed (no other
     is started while it is there: delete it to try again)."""
@@ -172,8 +162,8 @@ _COMPILE_IN_BACKGROUND = """import sys, traceback
 try:
     import os, pickle
     os.nice(10)  # the answer of the process that started it comes first
-    from coopws.numerics.kernels import compile_param
-    compile_param(pickle.load(sys.stdin.buffer))
+    from coopws.numerics.kernels import kernels_for
+    kernels_for(pickle.load(sys.stdin.buffer))
 except BaseException:
     with open(sys.argv[1], "w") as report:
         report.write(traceback.format_exc())
@@ -182,9 +172,10 @@ except BaseException:
 
 
 def compile_in_background(system: PolynomialSystem) -> subprocess.Popen | None:
-    """``compile_param`` of ``system`` (pickled to it) in a process of its own that outlives this
-    one, at a lower priority; a failure leaves its report (``failed_compile``), a killed process
-    nothing (the next use starts another). None where the cache is not writable."""
+    """``kernels_for(system)`` (pickled to it: its kernels compiled, the ready stamp left) in a
+    process of its own that outlives this one, at a lower priority; a failure leaves its report
+    (``failed_compile``), a killed process nothing (the next use starts another). None where the
+    cache is not writable."""
     path = kernel_path(system)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
