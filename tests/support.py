@@ -1,7 +1,6 @@
 """What several test modules share: the command line, random arms and their oracle forms, the tiny
 study, and headless Chromium. Test modules import from here, never from each other."""
 
-import functools
 import json
 import math
 import os
@@ -21,7 +20,7 @@ from coopws.model.robot_files import load_robot
 from coopws.study.dataset import load_dataset
 from coopws.study.schema import TABLES
 
-from . import oracle_pieper as oracle
+from . import oracle_pieper_batch as pieper_batch
 
 # ---- the command line ----------------------------------------------------------------------------
 
@@ -130,20 +129,35 @@ def draw_points(rng, arm, fk, limits_deg, n, dim):
     return np.vstack([inside, rng.uniform(-reach, reach, (n - n // 2, dim))])
 
 
-def compare(robot, arm, points, ik, fk):
+def compare(robot, arm, points, oracle_counts, fk):
+    """coopws's counts at ``points`` against ``oracle_counts(arm, points)`` → (m, explained): how
+    many differ and how many of those a flag explains; every reported configuration's FK residual
+    is checked."""
     sol = api.solve_points(robot, points)
     counts = sol.counts
     assert counts.failed.sum() == 0, "failed paths after retries"
-    mismatches, explained = 0, 0
+    m, flagged = oracle_counts(arm, points)
     for t, p in enumerate(points):
-        _, m, flags = ik(arm, p)
         inside = counts.weight[t] > 0
         for q in counts.q[t][inside]:
             assert np.abs(fk(arm, q) - p).max() <= 1e-9, "FK residual of a reported configuration"
-        if counts.m[t] != m:
-            mismatches += 1
-            explained += any(flags.values())
-    return mismatches, explained, counts
+    differ = counts.m != m
+    return int(differ.sum()), int((differ & flagged).sum()), counts
+
+
+def per_target(ik):
+    """A closed form solved one target at a time, as ``compare``'s (m, explained) over all."""
+
+    def counts(arm, points):
+        out = [ik(arm, p) for p in points]
+        return np.array([m for _, m, _ in out]), np.array([any(f.values()) for _, _, f in out])
+
+    return counts
+
+
+def pieper_counts(arm, points):
+    """Pieper's closed form over every point at once (``oracle_pieper_batch``)."""
+    return pieper_batch.ik3(arm, points)[2:]
 
 
 # The same arms as modified-DH rows for the oracle, converted by hand from the files' standard DH
@@ -183,59 +197,6 @@ PUMA_ARM = {
     ],
     "tool": (90.0, -0.0203, 0.4331, 0.0),
 }
-
-
-def chain_points(arm, q):
-    """Oracle's chain points A_1..A_4 and the task point.
-
-    Modified DH: each frame's origin is moved back by d along its z.
-    """
-    fs = oracle.frames(arm, q)
-    ds = [row[2] for row in arm["rows"]] + [arm["tool"][2]]
-    pts = [f[:3, 3] - d * f[:3, 2] for f, d in zip(fs, ds)]
-    return pts, fs[-1][:3, 3], [f[:3, 2] for f in fs]
-
-
-@functools.cache
-def _robot1_held(arm1_json: str, target: tuple) -> tuple[list, bool]:
-    """Robot 1's in-limit closed-form solutions at ``target`` (each with its representatives and
-    chain points) and whether a flag explains a mismatch: one IK per target for every cell."""
-    arm1 = json.loads(arm1_json)
-    sols, _, flags1 = oracle.ik3(arm1, np.array(target))
-    limits1 = [r[4:6] for r in arm1["rows"]]
-    held = [(w1, chain_points(arm1, q)) for q in sols if (w1 := oracle.representatives(q, limits1))]
-    return held, any(flags1.values())
-
-
-def composed_counts(arm1, arm2, label, a, delta, yaw_deg, target):
-    """m_f, n_pairs and whether any flag explains a mismatch.
-
-    Robot-1 IK → grasp → robot-2 IK, all in closed form.
-    """
-    held, explained = _robot1_held(json.dumps(arm1, sort_keys=True), tuple(target))
-    m_f = n_pairs = 0
-    k = 3 if label == "tool" else int(label)
-    for w1, (pts, ee, axes) in held:
-        start, end = (pts[3], ee) if label == "tool" else (pts[k - 1], pts[k])
-        grasp = start + a * (end - start)
-        if np.linalg.norm(np.cross(grasp - pts[k - 1], axes[k - 1])) <= 1e-12 * max(
-            1.0, np.linalg.norm(end - start)
-        ):
-            continue  # on the failed joint's axis: holds nothing
-        psi = math.radians(yaw_deg)
-        rel = grasp - np.array([delta, 0.0, 0.0])
-        local = np.array(
-            [
-                math.cos(psi) * rel[0] + math.sin(psi) * rel[1],
-                -math.sin(psi) * rel[0] + math.cos(psi) * rel[1],
-                rel[2],
-            ]
-        )
-        _, m2, flags2 = oracle.ik3(arm2, local)
-        explained |= any(flags2.values())
-        m_f += w1 * (m2 >= 1)
-        n_pairs += w1 * m2
-    return m_f, n_pairs, explained
 
 
 # ---- the tiny study --------------------------------------------------------------------------

@@ -7,7 +7,17 @@ import pytest
 from coopws.model.robot_files import parse_robot
 
 from . import oracle_pieper as oracle
-from .support import arm_toml, compare, draw_points, planar_toml, random_arm, random_limits
+from . import oracle_pieper_batch as pieper_batch
+from .support import (
+    arm_toml,
+    compare,
+    draw_points,
+    per_target,
+    pieper_counts,
+    planar_toml,
+    random_arm,
+    random_limits,
+)
 
 POINTS_PER_ARM = 1000
 
@@ -20,7 +30,7 @@ def test_random_3r_arm_equals_pieper(index):
     arm = random_arm(rng, degenerate)
     robot = parse_robot(arm_toml(arm, f"random3r-{index}"), f"random3r-{index}.toml")
     points = draw_points(rng, arm, oracle.fk, [r[4:6] for r in arm["rows"]], POINTS_PER_ARM, 3)
-    mismatches, explained, counts = compare(robot, arm, points, oracle.ik3, oracle.fk)
+    mismatches, explained, counts = compare(robot, arm, points, pieper_counts, oracle.fk)
     assert (counts.m[: POINTS_PER_ARM // 2] >= 1).mean() >= 0.999  # FK of in-limit configurations
     assert mismatches <= POINTS_PER_ARM * 1e-3
     assert explained == mismatches
@@ -37,7 +47,28 @@ def test_random_planar_arm_equals_closed_form(index):
     arm = {"links": links}
     robot = parse_robot(planar_toml(arm, f"random2r-{index}"), f"random2r-{index}.toml")
     points = draw_points(rng, arm, oracle.planar_fk, [l[2:4] for l in links], POINTS_PER_ARM, 2)
-    mismatches, explained, counts = compare(robot, arm, points, oracle.planar_ik, oracle.planar_fk)
+    mismatches, explained, counts = compare(
+        robot, arm, points, per_target(oracle.planar_ik), oracle.planar_fk
+    )
     assert (counts.m[: POINTS_PER_ARM // 2] >= 1).mean() >= 0.999  # FK of in-limit configurations
     assert mismatches <= POINTS_PER_ARM * 1e-3
     assert explained == mismatches
+
+
+@pytest.mark.parametrize("degenerate", [None, "a1=0", "alpha1=0"])
+def test_the_batched_pieper_oracle_is_the_loop_oracle(degenerate):
+    """The same solutions (to 1e-10 after wrapping), counts and flags at every target, on random
+    arms of each kind of Pieper reduction, half the targets reached."""
+    rng = np.random.default_rng({None: 51, "a1=0": 52, "alpha1=0": 53}[degenerate])
+    for _ in range(3):
+        arm = random_arm(rng, degenerate)
+        points = draw_points(rng, arm, oracle.fk, [r[4:6] for r in arm["rows"]], 200, 3)
+        q, keep, m, explained = pieper_batch.ik3(arm, points)
+        assert (m[:100] >= 1).mean() >= 0.9
+        for t, p in enumerate(points):
+            sols, m_loop, flags = oracle.ik3(arm, p)
+            assert (m[t], explained[t]) == (m_loop, any(flags.values()))
+            assert keep[t].sum() == len(sols)
+            if sols:
+                gap = np.angle(np.exp(1j * (q[t][keep[t]] - np.array(sols))))
+                assert np.abs(gap).max() <= 1e-10

@@ -15,7 +15,8 @@ from coopws.study.run import precompute
 from coopws.study.schema import TABLES
 
 from . import oracle_pieper as oracle
-from .support import ORACLE_ARMS, PUMA_ARM, composed_counts, draw_points, run
+from . import oracle_pieper_batch as pieper_batch
+from .support import ORACLE_ARMS, PUMA_ARM, draw_points, run
 
 HELPERS = {"puma3": PUMA_ARM, "ur5": ORACLE_ARMS["ur5"], "irb120": ORACLE_ARMS["irb120"]}
 CONFIG = {
@@ -54,30 +55,26 @@ def test_each_pair_equals_the_closed_form_composition():
     out = compute_samples(study, points)
     assert out.m_f.shape == (300, 3, 2, 2, 3, 3)
     assert out.failed_f.sum() == 0 and out.failed2.sum() == 0
-    checked = mismatched = 0
+    index, cells = zip(*_cells(study))
     for h, name in enumerate(study.robot2):
-        held = 0
-        for (y, yaw), (d, delta), (k, a), (g, seg) in _cells(study):
-            for t, p in enumerate(points):
-                m_f, n_pairs, explained = composed_counts(
-                    PUMA_ARM, HELPERS[name], seg, a, delta, yaw, p
-                )
-                checked += 1
-                held += m_f > 0
-                if (out.m_f[t, h, y, d, k, g], out.n_pairs[t, h, y, d, k, g]) != (m_f, n_pairs):
-                    mismatched += 1
-                    assert explained, (name, yaw, delta, a, seg, p.tolist())
-        assert held > 100, name  # every helper holds something: the comparison is not between zeros
-    assert checked == 300 * 3 * 2 * 2 * 3 * 3
-    assert mismatched <= 1e-3 * checked
+        m_f, n_pairs, explained = pieper_batch.composed_counts(
+            PUMA_ARM, HELPERS[name], cells, points
+        )
+        got_m_f = np.stack([out.m_f[(slice(None), h, *i)] for i in index], axis=1)
+        got_pairs = np.stack([out.n_pairs[(slice(None), h, *i)] for i in index], axis=1)
+        mismatched = (got_m_f != m_f) | (got_pairs != n_pairs)
+        assert not (mismatched & ~explained).any(), (name, np.argwhere(mismatched & ~explained)[:5])
+        assert mismatched.sum() <= 1e-3 * mismatched.size, name
+        assert (m_f > 0).sum() > 100, name  # every helper holds something: not zeros against zeros
 
 
 def _cells(study):
+    """Each (ψ, δ, a, segment) cell's index in the study's arrays and its (segment, a, δ, ψ)."""
     for y, yaw in enumerate(study.yaw2_deg):
         for d, delta in enumerate(study.delta):
             for k, a in enumerate(study.a):
                 for g, seg in enumerate(study.segments):
-                    yield (y, yaw), (d, delta), (k, a), (g, seg)
+                    yield (y, d, k, g), (seg, a, delta, yaw)
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ from coopws.errors import InputError
 from coopws.model.robot_files import builtin_names, load_robot, parse_robot
 
 from . import oracle_pieper as oracle
-from .support import ORACLE_ARMS, compare, draw_points, run
+from .support import ORACLE_ARMS, compare, draw_points, per_target, run
 
 # UR's URDFs have base_link = UR's base frame turned 180° about z (their fixed joint base_link →
 # base): the common base frame maps a DH point p to URDF coordinates by this fixed transform,
@@ -78,7 +78,7 @@ def test_real_arm_equals_pieper(name):
     q = rng.uniform(-np.pi, np.pi, (200, 3))
     np.testing.assert_allclose(robot.fk(q), [oracle.fk(arm, qi) for qi in q], atol=1e-12)
     points = draw_points(rng, arm, oracle.fk, [r[4:6] for r in arm["rows"]], 1000, 3)
-    mismatches, explained, counts = compare(robot, arm, points, oracle.ik3, oracle.fk)
+    mismatches, explained, counts = compare(robot, arm, points, per_target(oracle.ik3), oracle.fk)
     assert (counts.m[:500] >= 1).all()
     assert mismatches <= 1 and explained == mismatches
 

@@ -20,7 +20,8 @@ from coopws.study.dataset import load_dataset
 from coopws.study.run import precompute
 
 from . import oracle_pieper as oracle
-from .support import PUMA_ARM, arm_toml, composed_counts, draw_points, random_arm
+from . import oracle_pieper_batch as pieper_batch
+from .support import PUMA_ARM, arm_toml, draw_points, random_arm
 
 HALF_PI_7 = "1.5707963"  # how URDF files round π/2
 PUMA_URDF = f"""<?xml version="1.0"?>
@@ -147,13 +148,15 @@ def check_post_failure(robot1, robot2, arm1, arm2, cases, n_points, seed):
         pts = draw_points(rng, arm1, oracle.fk, [r[4:6] for r in arm1["rows"]], n_points, 3)
         pf = api.solve_post_failure(robot1, pts, api.Grasp(delta, a, label, yaw, robot2))
         assert pf.failed.sum() == 0
-        for t, p in enumerate(pts):
-            m_f, n_pairs, explained = composed_counts(arm1, arm2, label, a, delta, yaw, p)
-            if (pf.m_f[t], pf.n_pairs[t]) != (m_f, n_pairs):
-                mismatched += 1
-                assert explained, (
-                    f"unexplained mismatch at {p.tolist()} ({label}, a={a}, δ={delta}, ψ={yaw})"
-                )
+        m_f, n_pairs, explained = (
+            v[:, 0] for v in pieper_batch.composed_counts(arm1, arm2, [(label, a, delta, yaw)], pts)
+        )
+        differ = (pf.m_f != m_f) | (pf.n_pairs != n_pairs)
+        assert not (differ & ~explained).any(), (
+            f"unexplained mismatch at {pts[differ & ~explained][:3].tolist()} "
+            f"({label}, a={a}, δ={delta}, ψ={yaw})"
+        )
+        mismatched += differ.sum()
         total += len(pts)
         if robot1.holds_nothing(robot1.segment(label), a):
             assert pf.n_pairs.sum() == 0
