@@ -17,6 +17,7 @@ from coopws.numerics.kernels import kernel_path
 
 from . import oracle_pose as oracle
 from .oracle_pose import NEAR_LIMIT, NEAR_SINGULAR, limit_distance, oracle_solutions, pose_rows
+from .oracle_pose_batch import in_limit_counts, solutions_batch
 from .support import arm_toml, random_arm, run_cli
 
 
@@ -31,15 +32,19 @@ def test_real_pose_arms_match_the_closed_form(name, count):
     T, _ = oracle.random_targets(rows, conv, tool, count, rng)
     sol = api.solve_poses(name, pose_rows(T))
     assert sol.counts.failed.sum() == 0
+    q, keep = solutions_batch((name, rows, conv, tool), T)
+    per_solution = np.where(keep, in_limit_counts(q, rows), 0)
+    np.testing.assert_array_equal(
+        sol.counts.postures[sol.counts.m == per_solution.sum(axis=1)],
+        (per_solution > 0).sum(axis=1)[sol.counts.m == per_solution.sum(axis=1)],
+    )
     mismatches = []
-    for t in range(count):
-        q, sigma = oracle_solutions(name, rows, conv, tool, T[t])
-        expected = oracle.in_limit_count(q, rows) if len(q) else 0
-        if int(sol.counts.m[t]) == expected:
-            assert int(sol.counts.postures[t]) == sum(oracle.in_limit_count(s, rows) > 0 for s in q)
-            continue
-        flagged = (len(q) and sigma.min() < NEAR_SINGULAR) or limit_distance(q, rows) < NEAR_LIMIT
-        mismatches.append((t, int(sol.counts.m[t]), expected, bool(flagged)))
+    for t in np.flatnonzero(sol.counts.m != per_solution.sum(axis=1)):
+        q_t, sigma = oracle_solutions(name, rows, conv, tool, T[t])  # the loop form has the flags
+        flagged = (len(q_t) and sigma.min() < NEAR_SINGULAR) or limit_distance(
+            q_t, rows
+        ) < NEAR_LIMIT
+        mismatches.append((t, int(sol.counts.m[t]), int(per_solution[t].sum()), bool(flagged)))
     assert all(flagged for *_, flagged in mismatches), mismatches
     assert len(mismatches) <= max(1, count // 1000), mismatches
     # every counted configuration reaches the target, by the oracle's own forward kinematics

@@ -152,7 +152,7 @@ def test_counts_match_the_composed_closed_forms(name1, name2):
 
 @pytest.mark.slow
 def test_the_vectorised_oracle_is_the_loop_oracle():
-    for name in ("ur5-pose", "ur10-pose", "irb120-pose"):
+    for name in ("ur5-pose", "ur10-pose", "irb120-pose", "puma560-pose"):
         T = targets(name, 150)
         q, keep = solutions_batch(arm(name), T)
         for t in range(T.shape[0]):
