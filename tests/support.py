@@ -275,6 +275,8 @@ def assert_same_dataset(a: Path, b: Path):
 
 
 # ---- headless Chromium ------------------------------------------------------------------------
+# the live viewer's pages: software WebGL redraws every frame, at a cost that grows with the pixels
+VIEWER_VIEWPORT = {"width": 400, "height": 300}
 CHROMIUM_ARGS = [
     "--headless",
     "--no-sandbox",

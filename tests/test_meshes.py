@@ -365,14 +365,14 @@ def test_robot_picture_without_meshes_is_the_stick_figure():
 def test_headless_chromium_shows_the_meshed_pair_and_follows_updates():
     from playwright.sync_api import sync_playwright
 
-    from .support import CHROMIUM_ARGS, chromium_or_skip
+    from .support import CHROMIUM_ARGS, VIEWER_VIEWPORT, chromium_or_skip
 
     point, case = UR5_CASE
     problems = []
     with viewer.ViewerApp("ur5", point, Grasp(*case), port=0) as app, sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=chromium_or_skip(), args=CHROMIUM_ARGS)
         try:
-            page = browser.new_page()
+            page = browser.new_page(viewport=VIEWER_VIEWPORT)
             page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
             page.on("pageerror", lambda exc: problems.append(str(exc)))
             page.goto(app.url)

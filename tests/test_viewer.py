@@ -26,7 +26,7 @@ from coopws.viewer import scene as viewer_scene
 from coopws.viewer import shapes as viewer_shapes
 
 from . import oracles
-from .support import CHROMIUM_ARGS, COOPWS, chromium_or_skip, solve_json, ur_pose
+from .support import CHROMIUM_ARGS, COOPWS, VIEWER_VIEWPORT, chromium_or_skip, solve_json, ur_pose
 
 PUMA_Q, PUMA_CASE = (0.3, 0.2, 0.1), (0.9, 0.5, "3")
 UR_Q, UR_Q2 = (0.3, -1.0, 1.2, -0.5, 0.8, 0.4), (-0.7, -2.0, -1.1, 0.9, -0.4, 2.5)
@@ -556,7 +556,7 @@ def test_headless_chromium_connects_without_console_errors(case):
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
             try:
-                page = browser.new_page()
+                page = browser.new_page(viewport=VIEWER_VIEWPORT)
                 page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
                 page.on("pageerror", lambda exc: problems.append(str(exc)))
                 page.goto(app.url)
