@@ -13,7 +13,10 @@ from scipy.spatial.transform import Rotation
 
 from coopws import api
 from coopws.model.robot_files import load_robot, parse_robot
-from coopws.numerics.kernels import kernel_path
+from coopws.numerics.kernels import kernel_path, kernel_tier, tiered
+from coopws.numerics.solve import Solver
+from coopws.numerics.tracker import TrackerOptions
+from coopws.study.pose_config import parse_pose_study
 
 from . import oracle_pose as oracle
 from .oracle_pose import NEAR_LIMIT, NEAR_SINGULAR, limit_distance, oracle_solutions, pose_rows
@@ -105,6 +108,56 @@ def test_general_6r_arms_share_one_program_and_right_angles_get_their_own():
     assert len(paths) == 1
     ur5, ur10 = (kernel_path(api.pose_system(load_robot(n))) for n in ("ur5-pose", "ur10-pose"))
     assert ur5 == ur10 and ur5 not in paths
+
+
+def same_endpoint_sets(a, b) -> bool:
+    """Every target's successful endpoints are the same points in both results, in any order (to
+    1e-8 relative to each point's size: a far, ill-conditioned endpoint moves with its rounding)."""
+    for t in range(a.x.shape[0]):
+        x, y = a.x[t][a.codes[t] == 0], b.x[t][b.codes[t] == 0]
+        if x.shape != y.shape:
+            return False
+        gap = np.abs(x[:, None] - y[None]).max(axis=2).min(axis=1)
+        if not (gap <= 1e-8 * (1 + np.abs(x).max(axis=1))).all():
+            return False
+    return True
+
+
+def test_pose_paths_start_with_a_smaller_first_step_to_the_same_endpoints():
+    rng = np.random.default_rng(17)
+    arm = random_arm(rng, joints=6)
+    rows, tool = oracle_arm(arm)
+    q = oracle.random_in_limit_configurations(rows, 200, rng)
+    general = (
+        parse_robot(arm_toml(arm, "general6r-step"), "general6r-step.toml"),
+        pose_rows(oracle.dh_fk(rows, q, "modified", tool)),
+    )
+    ur5 = oracle.load_arm(oracle.BUILTIN_ROBOTS / "ur5-pose.toml")
+    q = oracle.random_in_limit_configurations(ur5[0], 200, rng)
+    for robot, poses in (
+        (load_robot("ur5-pose"), pose_rows(oracle.dh_fk(ur5[0], q, *ur5[1:]))),
+        general,
+    ):
+        system = tiered(api.pose_system(robot), kernel_tier())[0]
+        chosen = Solver(system)
+        first = chosen.solve(poses)
+        position_step = Solver(system, options=TrackerOptions(), start=chosen.start).solve(poses)
+        assert chosen.options.initial_step < TrackerOptions().initial_step
+        assert first.steps.mean() < 0.97 * position_step.steps.mean(), robot.name
+        assert same_endpoint_sets(first, position_step), robot.name
+    study = {
+        "kind": "pose-failure",
+        "name": "step",
+        "robot1": "ur5-pose",
+        "box": [[-1.0, 1.0], [-1.0, 1.0], [-0.9, 1.1]],
+        "samples": 64,
+        "delta": [0.8],
+        "a": [0.5],
+        "segments": ["3"],
+        "lam": [0.0],
+    }
+    recorded = parse_pose_study(study, "step.toml").content()["numerics"]["tracker"]
+    assert recorded["initial_step"] == chosen.options.initial_step
 
 
 def test_the_16_solution_arm_gives_16():

@@ -70,6 +70,8 @@ def test_coupled_counts_are_the_composed_closed_forms(name1, name2, case, poses)
         assert np.abs(equations(x, start.p_star, numbers)).max() <= 1e-9
     gaps = np.abs(start.solutions[:, None] - start.solutions[None]).max(axis=2)
     assert gaps[~np.eye(start.count, dtype=bool)].min() >= 1e-6
+    # its paths start as its factors' do (test_pose: the pose systems' smaller first step)
+    assert {system.initial_step} == {f.initial_step for f in system.factors}
 
 
 @pytest.mark.slow

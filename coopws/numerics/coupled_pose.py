@@ -22,6 +22,7 @@ from .chains import pose_row, pose_witness, reaches_target, tool_frames
 from .kernels import kernel_tier, kernels_for, tiered
 from .start import start_solution
 from .systems import (
+    POSE_INITIAL_STEP,
     QUATERNION,
     PolynomialSystem,
     _check_pose_arm,
@@ -197,4 +198,5 @@ def coupled_pose_system(
         partial(coupled_pose_witness, robot1, segment, robot2, roll_deg, yaw2_deg, *factors),
         partial(reaches_both, robot1, segment, robot2, roll_deg, yaw2_deg),
         factors,
+        initial_step=POSE_INITIAL_STEP,
     )

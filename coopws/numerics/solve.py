@@ -158,7 +158,7 @@ class Solver:
     ):
         self.system = system
         self.seed = seed
-        self.options = options or TrackerOptions()
+        self.options = options or TrackerOptions(initial_step=system.initial_step)
         self.kernels = kernels_for(system)
         self.start = start or start_solution(system, seed)
         self._retry_starts: dict[int, tuple[np.ndarray, np.ndarray]] = {}

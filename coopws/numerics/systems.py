@@ -30,6 +30,9 @@ from .structure import expression_keys
 
 COORDS = ("x", "y", "z")
 DROP_TOL = 1e-12
+# the tracker's first step on a pose system's paths: 7 % fewer step attempts per path than the
+# position systems' 0.5, the same endpoints (BENCHMARKS.md, session 17)
+POSE_INITIAL_STEP = 0.15
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +74,9 @@ class PolynomialSystem:
         arm's exact zeros and right angles included: a structure every arm of its kind shares,
         whose compiled kernels answer a new arm at once while this system's own, sparser ones
         compile (``kernels.tiered``). None where the system is that shared form, or has none.
+    initial_step : float
+        The tracker's first step in t on this system's paths where the caller gives no options
+        (``TrackerOptions.initial_step``): 0.5, or ``POSE_INITIAL_STEP`` for the pose systems.
     """
 
     name: str
@@ -82,6 +88,7 @@ class PolynomialSystem:
     verify: Callable | None = field(default=None, compare=False)
     factors: tuple[PolynomialSystem, ...] = field(default=(), compare=False)
     shared: Callable | None = field(default=None, compare=False)
+    initial_step: float = field(default=0.5, compare=False)
 
     @property
     def n(self) -> int:
@@ -380,4 +387,5 @@ def pose_system(robot: Robot, shared: bool = False) -> PolynomialSystem:
         partial(pose_witness, chain),
         partial(reaches_target, chain),
         shared=None if shared else partial(pose_system, robot, True),
+        initial_step=POSE_INITIAL_STEP,
     )

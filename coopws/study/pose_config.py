@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from ..counts.postfailure import Grasp
 from ..errors import InputError, check_keys
 from ..model import units
+from ..numerics.systems import POSE_INITIAL_STEP
 from ..sourcedigest import source_digest
 from .config import _KEYS as POSITION_KEYS
 from .config import StudyConfig, _distinct, _num, read_study
@@ -50,6 +51,7 @@ class PoseStudyConfig:
         data["kind"] = KIND
         data["roll_deg"] = list(self.roll_deg)
         data["numerics"]["code"] = source_digest(DATA_MODULES)
+        data["numerics"]["tracker"]["initial_step"] = POSE_INITIAL_STEP
         return data
 
     # the position studies' digest and directory name, over this ``content()``
