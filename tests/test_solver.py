@@ -39,33 +39,48 @@ from .support import arm_toml, random_arm
 PLANAR, PUMA = load_robot("planar2"), load_robot("puma3")
 
 
+GENERAL_3R = parse_robot(arm_toml(random_arm(np.random.default_rng(31)), "g3r"), "g3r.toml")
+
+
 @pytest.mark.parametrize(
     "system, expected",
     [
-        (ik_system(PLANAR), (2, 16)),
-        (ik_system(PUMA), (4, 144)),
+        (ik_system(PLANAR), (2, 0)),
+        (ik_system(PUMA), (4, 0)),
+        (ik_system(GENERAL_3R), (4, 0)),
         (coupled_system(PLANAR, "2", PLANAR, 180.0), (4, 0)),
         (coupled_system(PUMA, "3", PUMA, 0.0), (16, 0)),
     ],
-    ids=["planar-ik", "puma-ik", "planar-coupled", "puma-coupled-seg3"],
+    ids=["planar-ik", "puma-ik", "general-3r-ik", "planar-coupled", "puma-coupled-seg3"],
 )
 def test_start_solve_counts_and_second_independent_solve(system, expected):
-    """(solutions, total-degree paths): the IK systems start by a total-degree run, the coupled
-    ones from their witness by monodromy loops; either way an independent total-degree run (other
-    gamma, other patch; 20,736 paths for the PUMA pair) at the same p* finds the same set."""
+    """(solutions, total-degree paths): the IK systems start from a sampled configuration grown by
+    monodromy loops to their root bound, the coupled ones from their witness; either way an
+    independent total-degree run (20,736 paths for the PUMA pair) at the same p* finds the same
+    set."""
     start = start_solution(system, seed=0, use_cache=False)
     assert (start.count, start.stats["paths"]) == expected
-    if system.witness is None:  # the total-degree run alone found them all
-        assert start.stats["nonsingular_solutions"] == expected[0]
+    if system.witness is None:  # the loops reached the bound: no total-degree run
+        assert start.stats["sampled"] == 1 and start.count == system.root_bound
     else:
-        assert start.stats["witness"] == 1 and start.stats["monodromy_added"] == expected[0] - 1
+        assert start.stats["witness"] == 1
         assert "witness_short_of" not in start.stats  # the loops alone found them
+    assert start.stats["monodromy_added"] == expected[0] - 1
     again, stats = solve_total_degree(
         system, start.p_star, np.random.default_rng(12345), TOTAL_DEGREE_OPTIONS
     )
     assert again.shape[0] == expected[0]
     merged = np.vstack([start.solutions, again])
     assert distinct(merged).size == expected[0]
+
+
+def test_a_sampled_start_below_its_root_bound_is_completed_by_a_total_degree_run():
+    """A bound above the arm's count (5 for a 3-joint arm, whose most is 4) is never reached: the
+    loops stop quiet and the total-degree run (144 paths) adds nothing the loops missed."""
+    system = replace(ik_system(PUMA), root_bound=5)
+    start = start_solution(system, seed=0, use_cache=False)
+    assert start.count == 4 and start.stats["paths"] == 144 and start.stats["sampled"] == 1
+    assert start.stats["nonsingular_solutions"] == 4
 
 
 def _oracle_m(robot, points, oracle):
@@ -198,9 +213,9 @@ def test_presets_agree():
 
 def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_path):
     """Every cache empty (numba's too): a first use compiles the parameter homotopy's kernels (some
-    of them) and the scalar tracker of the total-degree run in this process, the lane tracker in
-    the helper process (here it comes from the cache: this process waits for it), the total-degree
-    kernels in whichever process gets to each first; a second run compiles nothing."""
+    of them) in this process, the lane tracker in the helper process (here it comes from the cache:
+    this process waits for it), and neither the scalar tracker nor a total-degree kernel (the start
+    reaches its root bound by monodromy); a second run compiles nothing."""
     script = textwrap.dedent("""
         import json, numpy as np
         from coopws import api
@@ -214,13 +229,15 @@ def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_
         k = kernels_for(ik_system(robot))
         groups = {
             "aside": [lanes.track_lanes_range, lanes.track_lanes, lanes.refine_lanes_range],
-            "here": [tracker.track_range, *k.param.steps.lanes],
+            "here": list(k.param.steps.lanes),
             "rest": [tracker.refine_range, multiplicity._imag_and_modulus,
                      multiplicity._representatives, solve._mark_duplicates, *k.param.steps[:3],
                      *k.total_degree.steps[:3]],
         }
-        print(json.dumps({g: [sum(f.stats.cache_misses.values()) for f in fns]
-                          for g, fns in groups.items()}))
+        misses = {g: [sum(f.stats.cache_misses.values()) for f in fns]
+                  for g, fns in groups.items()}
+        unused = [tracker.track_range, *k.total_degree.steps[:3]]
+        print(json.dumps({**misses, "compiled_unused": [len(f.signatures) for f in unused]}))
     """)
     cache = tmp_path / "cache"
     env = {**os.environ, "COOPWS_CACHE": str(cache), "NUMBA_CACHE_DIR": str(cache / "numba")}
@@ -234,7 +251,7 @@ def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_
     )
     assert all(v == 0 for misses in second.values() for v in misses)
     assert first["aside"] == [0] * 3
-    assert first["here"][0] > 0 and sum(first["here"][1:]) > 0
+    assert sum(first["here"]) > 0 and first["compiled_unused"] == [0] * 4
 
 
 def test_make_install_compiles_the_shared_trackers_into_numbas_cache(tmp_path):
@@ -545,6 +562,9 @@ def test_monodromy_stops_after_quiet_loops_in_a_row_find_nothing_new(monkeypatch
     Counter.loop = 0
     solutions, stats = start.monodromy_complete(None, np.zeros(1), one, None, 3, 2)
     assert stats == {"monodromy_loops": 2, "monodromy_added": 1}
+    Counter.loop = 0  # a root bound of 2: complete after loop 1's find
+    solutions, stats = start.monodromy_complete(None, np.zeros(1), one, None, 3, 30, 2)
+    assert stats == {"monodromy_loops": 1, "monodromy_added": 1}
 
 
 def test_start_caches_are_keyed_by_system_and_seed():

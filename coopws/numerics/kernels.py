@@ -114,7 +114,7 @@ def _compile(module, prefix: str, reverse: bool = False) -> None:
         getattr(module, name).compile(module.SIGNATURES[name])
 
 
-def compile_aside(path: Path, from_witness: bool, from_the_end: bool = False) -> None:
+def compile_aside(path: Path, no_total_degree: bool, from_the_end: bool = False) -> None:
     """The helper's share of a first use (``start.prepare_first_use``), compiled into numba's cache:
     for a total-degree start the total-degree functions of the module at ``path``, then (for
     either start) the parameter homotopy's from the last one back, while the first process compiles
@@ -122,7 +122,7 @@ def compile_aside(path: Path, from_witness: bool, from_the_end: bool = False) ->
     total-degree functions from the other end (each process loads from the cache what the other has
     finished)."""
     module = _import_kernels(Path(path))
-    if not from_witness:
+    if not no_total_degree:
         _compile(module, "total_degree_", reverse=from_the_end)
     if not from_the_end:
         _compile(module, "param_", reverse=True)

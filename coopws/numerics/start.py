@@ -3,7 +3,11 @@
 A projective total-degree homotopy with the gamma trick (∏ deg f_i paths), or for a system with a
 witness (``PolynomialSystem.witness``) its one solution at its own p*, then completeness confirmed
 by monodromy loops p* -> p1 -> p2 -> p* (new solutions are added until several loops in a row find
-nothing new). Results are cached on disk, keyed by the system's digest and the seed.
+nothing new). A system with a ``root_bound`` and a ``sample`` (the position IK) moves one sampled
+configuration to p* and loops until the set reaches the bound, which proves it complete: no
+total-degree run, whose kernels and tracker a first use would otherwise compile; a set that stays
+below the bound (a special arm) is completed by the total-degree run. Results are cached on disk,
+keyed by the system's digest and the seed.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ TOTAL_DEGREE_OPTIONS = TrackerOptions(
 )
 # a start grown from one witness: every loop must have had the chance to permute all solutions
 WITNESS_QUIET_LOOPS, WITNESS_MAX_LOOPS = 6, 200
+SAMPLE_TRIES = 5  # sampled configurations to move to p* before the total-degree run takes over
 LOOP_OPTIONS = TrackerOptions(
     predictor_tol=1e-6, corrector_tol=1e-8, max_step=0.1, max_steps=4000, cond_max=1e12
 )
@@ -176,12 +181,18 @@ def monodromy_complete(
     rng: np.random.Generator,
     quiet_loops: int = 3,
     max_loops: int = 30,
+    bound: int | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Close the solution set under monodromy loops; stop after ``quiet_loops`` loops find nothing
-    new."""
+    new, or once the set has ``bound`` solutions (a root bound: there are no more)."""
     homotopy = kernels_for(system).param
     loops = quiet = added = 0
-    while quiet < quiet_loops and loops < max_loops and solutions.shape[0]:
+    while (
+        quiet < quiet_loops
+        and loops < max_loops
+        and solutions.shape[0]
+        and (bound is None or solutions.shape[0] < bound)
+    ):
         loops += 1
         p1, p2 = generic_params(system, rng), generic_params(system, rng)
         x = solutions
@@ -197,6 +208,21 @@ def monodromy_complete(
         else:
             quiet += 1
     return solutions, {"monodromy_loops": loops, "monodromy_added": added}
+
+
+def _moved_sample(system: PolynomialSystem, p_star: np.ndarray, rng: np.random.Generator):
+    """One nonsingular solution at p* (1, n), or none (0, n): a sampled configuration moved from the
+    target it reaches to p* by the parameter homotopy (another sample where a path fails)."""
+    homotopy = kernels_for(system).param
+    for _ in range(SAMPLE_TRIES):
+        p, x = system.sample(rng)
+        xs, info = track(homotopy, x[None, :], np.concatenate([p, p_star])[None, :], LOOP_OPTIONS)
+        if info[0, 0, 0] == ReturnCode.SUCCESS:
+            refined, codes = _refine_at(homotopy, xs[0], p_star, LOOP_OPTIONS)
+            moved = _nonsingular(refined, codes)
+            if moved.shape[0]:
+                return moved
+    return np.empty((0, system.n), dtype=complex)
 
 
 def _from_witness(system: PolynomialSystem, rng: np.random.Generator):
@@ -220,7 +246,7 @@ def _from_witness(system: PolynomialSystem, rng: np.random.Generator):
 _COMPILE_FOR_START = (
     "import sys; from coopws.numerics import lanes; print('lanes', flush=True); "
     "from coopws.numerics.kernels import compile_aside; "
-    "compile_aside(sys.argv[1], sys.argv[2] == 'witness')"
+    "compile_aside(sys.argv[1], sys.argv[2] == 'none')"
 )
 HELPER_TIMEOUT_S = 600
 
@@ -232,11 +258,14 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     (``kernels.compile_aside``); this process meanwhile the parameter homotopy's from the first on
     and, for a total-degree start or a homotopy without lane steps, the scalar tracker. Then it
     waits for the lane tracker, takes what is left of the total-degree functions from the other end
-    (loading from the cache what the helper has finished) and stops the helper. Only for a system
-    whose kernels are not compiled yet (``kernels.kernels_ready``)."""
+    (loading from the cache what the helper has finished) and stops the helper. A start from a
+    witness or a sample within a root bound (``_solve_start``) runs no total-degree homotopy. Only
+    for a system whose kernels are not compiled yet (``kernels.kernels_ready``)."""
     if kernels_ready(system):
         return
-    from_witness = system.witness is not None
+    # a witness or a root bound (a generic arm) spares the total-degree run; should a special
+    # arm need it, its kernels compile then
+    no_total_degree = system.witness is not None or system.root_bound is not None
     path = write_kernels(system)
     helper = subprocess.Popen(
         [
@@ -244,7 +273,7 @@ def prepare_first_use(system: PolynomialSystem) -> None:
             "-c",
             _COMPILE_FOR_START,
             str(path),
-            "witness" if from_witness else "total-degree",
+            "none" if no_total_degree else "total-degree",
         ],
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
@@ -253,13 +282,13 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     )
     try:
         kernels = kernels_for(system)
-        if not from_witness or kernels.param.steps.lanes is None:  # the scalar tracker's paths
+        if not no_total_degree or kernels.param.steps.lanes is None:  # the scalar tracker's paths
             track_range.compile(TRACK_RANGE_SIG)
         # the lane tracker compiled here too would only double the helper's work
         ready = select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]
         if not ready or helper.stdout.readline() != "lanes\n":
             print("coopws: the compiling helper process stopped early", file=sys.stderr)
-        compile_aside(path, from_witness, from_the_end=True)
+        compile_aside(path, no_total_degree, from_the_end=True)
     finally:  # an interrupt, or a helper past its time: nothing of it is needed any more
         helper.kill()
         helper.wait()
@@ -317,8 +346,24 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
     began = time.perf_counter()
     if system.witness is None:
         p_star = random_point(rng, len(system.params))
-        solutions, stats = solve_total_degree(system, p_star, rng)
-        solutions, loop_stats = monodromy_complete(system, p_star, solutions, rng)
+        solutions, stats = np.empty((0, system.n), dtype=complex), {"paths": 0}
+        if system.root_bound is not None:
+            solutions, loop_stats = monodromy_complete(
+                system,
+                p_star,
+                _moved_sample(system, p_star, rng),
+                rng,
+                WITNESS_QUIET_LOOPS,
+                WITNESS_MAX_LOOPS,
+                system.root_bound,
+            )
+            stats.update(sampled=int(solutions.shape[0] > 0), root_bound=system.root_bound)
+        if system.root_bound is None or solutions.shape[0] < system.root_bound:
+            found, total_degree_stats = solve_total_degree(system, p_star, rng)
+            merged = np.vstack([solutions, found])
+            stats.update(total_degree_stats)
+            merged = merged[distinct(merged)]
+            solutions, loop_stats = monodromy_complete(system, p_star, merged, rng)
     else:
         p_star, solutions, stats = _from_witness(system, rng)
         solutions, loop_stats = monodromy_complete(

@@ -24,12 +24,15 @@ import sympy as sp
 from ..errors import InputError
 from ..model.placement import placed
 from ..model.robots import Robot
-from .chains import pose_witness, reaches_target
+from .chains import WITNESS_IMAG, pose_witness, reaches_target
 from .coupled_witness import coupled_witness
 from .structure import expression_keys
 
 COORDS = ("x", "y", "z")
 DROP_TOL = 1e-12
+# the most position-IK solutions of any arm at any target, by task dimension: a planar 2-joint
+# arm's elbow up and down; a spatial 3-joint arm's 4, the degree of Pieper's quartic
+POSITION_ROOT_BOUND = {2: 2, 3: 4}
 # the tracker's first step on a pose system's paths: 7 % fewer step attempts per path than the
 # position systems' 0.5, the same endpoints (BENCHMARKS.md, session 17)
 POSE_INITIAL_STEP = 0.15
@@ -74,6 +77,15 @@ class PolynomialSystem:
         arm's exact zeros and right angles included: a structure every arm of its kind shares,
         whose compiled kernels answer a new arm at once while this system's own, sparser ones
         compile (``kernels.tiered``). None where the system is that shared form, or has none.
+    sample : callable or None
+        ``sample(rng)`` -> (p, x): a random complex configuration x and the target p it reaches,
+        for a system that starts at a random p* (no ``witness``) but need not run a total-degree
+        homotopy: the start solve moves x to p* and grows the set by monodromy (``root_bound``).
+    root_bound : int or None
+        The most isolated nonsingular solutions any system of its family has at any parameter
+        point (parameter continuation: no more than at generic ones), e.g. Pieper's quartic for a
+        3-joint position IK: a start that reaches it is complete; one that stays below it is
+        completed by a total-degree run.
     initial_step : float
         The tracker's first step in t on this system's paths where the caller gives no options
         (``TrackerOptions.initial_step``): 0.5, or ``POSE_INITIAL_STEP`` for the pose systems.
@@ -88,6 +100,8 @@ class PolynomialSystem:
     verify: Callable | None = field(default=None, compare=False)
     factors: tuple[PolynomialSystem, ...] = field(default=(), compare=False)
     shared: Callable | None = field(default=None, compare=False)
+    sample: Callable | None = field(default=None, compare=False)
+    root_bound: int | None = field(default=None, compare=False)
     initial_step: float = field(default=0.5, compare=False)
 
     @property
@@ -190,7 +204,23 @@ def ik_system(robot: Robot) -> PolynomialSystem:
     target = _target_symbols(robot)
     equations = [_polynomial(ee[i] - target[i]) for i in range(robot.dim)]
     equations += [sp.expand(sj**2 + cj**2 - 1) for cj, sj in zip(c, s)]
-    return PolynomialSystem(f"ik:{robot.name}", tuple(equations), _interleave(c, s), tuple(target))
+    return PolynomialSystem(
+        f"ik:{robot.name}",
+        tuple(equations),
+        _interleave(c, s),
+        tuple(target),
+        sample=partial(position_sample, robot),
+        root_bound=POSITION_ROOT_BOUND[robot.dim],
+    )
+
+
+def position_sample(robot: Robot, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(p, x): the task point p (dim,) the arm reaches at random complex chain angles, whose (c, s)
+    are x (2n,), interleaved as the unknowns."""
+    theta = rng.uniform(-np.pi, np.pi, robot.n) + 1j * WITNESS_IMAG * rng.standard_normal(robot.n)
+    c, s = np.cos(theta), np.sin(theta)
+    point = robot.task_point_cs(list(c), list(s))
+    return np.array(point[: robot.dim], dtype=complex), np.column_stack([c, s]).ravel()
 
 
 @cache
