@@ -20,7 +20,7 @@ from pathlib import Path
 from coopws import api
 from coopws.numerics.codegen import kernel_source
 from coopws.numerics.coupled_pose import coupled_pose_system
-from coopws.numerics.systems import pose_system
+from coopws.numerics.pose_systems import pose_system
 
 ROOT = Path(__file__).resolve().parent.parent
 # the first use's way (a helper process compiles half: ``start.prepare_first_use``), or one

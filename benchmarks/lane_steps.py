@@ -18,8 +18,8 @@ CALLS = 20_000
 def main(name: str = "ur5-pose") -> None:
     from coopws import api
     from coopws.numerics.kernel_runtime import LANES, lane_layout
+    from coopws.numerics.pose_systems import pose_system
     from coopws.numerics.solve import Solver
-    from coopws.numerics.systems import pose_system
     from tests import oracle_pose as oracle
 
     system = pose_system(api.load_robot(name))

@@ -22,8 +22,8 @@ import numba
 import numpy as np
 
 from coopws import api
+from coopws.numerics.pose_systems import pose_system
 from coopws.numerics.solve import Solver
-from coopws.numerics.systems import pose_system
 from tests import oracle_pose as oracle
 from tests.oracle_pose import DELTA, UR, arm, limit_distance, oracle_solutions, pose_rows
 from tests.oracle_pose_batch import composed_counts, solutions_batch
@@ -158,7 +158,7 @@ def first_use(figures: dict) -> None:
     )
     wait = seed_arm + (  # the background compile of the seed's arm finished (its lock waited for)
         "from coopws.numerics.kernels import kernels_for; "
-        "from coopws.numerics.systems import pose_system; s = pose_system(arm); "
+        "from coopws.numerics.pose_systems import pose_system; s = pose_system(arm); "
         "kernels_for(s.shared() if sys.argv[2] == 'shared' else s)"
     )
     with tempfile.TemporaryDirectory() as cache:

@@ -34,8 +34,9 @@ from .model.robot_files import load_robot
 from .model.robots import Robot
 from .model.socket import socket_frames
 from .numerics.coupled_pose import coupled_pose_system
+from .numerics.pose_systems import pose_system
 from .numerics.solve import SolveResult, solver_for
-from .numerics.systems import coupled_system, ik_system, pose_system
+from .numerics.systems import coupled_system, ik_system
 
 __all__ = [
     "load_robot",

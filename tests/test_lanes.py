@@ -14,8 +14,9 @@ from coopws.model.robot_files import load_robot, parse_robot
 from coopws.numerics import lanes, tracking
 from coopws.numerics.kernel_runtime import LANES, factorisation_size, lane_layout
 from coopws.numerics.kernels import kernels_for
+from coopws.numerics.pose_systems import pose_system
 from coopws.numerics.solve import Solver
-from coopws.numerics.systems import coupled_system, ik_system, pose_system
+from coopws.numerics.systems import coupled_system, ik_system
 from coopws.numerics.tracker import ReturnCode, TrackerOptions
 
 from .support import arm_toml, random_arm

@@ -18,8 +18,8 @@ from coopws.counts import posefailure
 from coopws.counts.multiplicity import pose_counts
 from coopws.model.reach_bound import pose_bound, reach_sphere, unreachable_poses
 from coopws.model.robot_files import builtin_names, load_robot, parse_robot
+from coopws.numerics.pose_systems import pose_system
 from coopws.numerics.solve import solver_for
-from coopws.numerics.systems import pose_system
 from coopws.study import pose_study, reach
 from coopws.study.pose_config import parse_pose_study
 from coopws.study.reach import ReachConfig, reach_map

@@ -13,8 +13,8 @@ import pytest
 from coopws import api
 from coopws.numerics import solve as solve_module
 from coopws.numerics.endgame import STALLED, settle
+from coopws.numerics.pose_systems import pose_system
 from coopws.numerics.solve import solver_for
-from coopws.numerics.systems import pose_system
 from coopws.numerics.tracker import ReturnCode
 
 from . import oracle_pose as oracle

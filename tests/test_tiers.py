@@ -23,8 +23,9 @@ from coopws.numerics.kernels import (
     kernels_ready,
     tiered,
 )
+from coopws.numerics.pose_systems import pose_system
 from coopws.numerics.solve import Solver
-from coopws.numerics.systems import ik_system, pose_system
+from coopws.numerics.systems import ik_system
 from coopws.numerics.tracker import ReturnCode
 
 from . import oracle_pose as oracle

@@ -20,20 +20,18 @@ from ..model.robots import Robot, Segment
 from ..model.socket import MATE, socket_local
 from .chains import pose_row, pose_witness, reaches_target, tool_frames
 from .kernels import kernel_tier, kernels_for, tiered
-from .start import start_solution
-from .systems import (
+from .pose_systems import (
     POSE_INITIAL_STEP,
     QUATERNION,
-    PolynomialSystem,
     _check_pose_arm,
-    _cs_symbols,
     _frame_residuals,
-    _interleave,
     _matmul,
     pose_residuals,
     pose_system,
     split_chain,
 )
+from .start import start_solution
+from .systems import PolynomialSystem, _cs_symbols, _interleave
 from .tracker import ReturnCode, TrackerOptions
 from .tracking import track
 

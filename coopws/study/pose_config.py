@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from ..counts.postfailure import Grasp
 from ..errors import InputError, check_keys
 from ..model import units
-from ..numerics.systems import POSE_INITIAL_STEP
+from ..numerics.pose_systems import POSE_INITIAL_STEP
 from ..sourcedigest import source_digest
 from .config import _KEYS as POSITION_KEYS
 from .config import StudyConfig, _distinct, _num, read_study

@@ -38,8 +38,8 @@ from ..model.placement import frames_to_local, pose_matrix
 from ..model.poses import POSE_COLUMNS, poses_from, quaternions_from_cube, rotation_matrices
 from ..model.reach_bound import unreachable_poses
 from ..model.robots import robot_to_dict
+from ..numerics.pose_systems import pose_system
 from ..numerics.solve import solver_for
-from ..numerics.systems import pose_system
 from .chunks import Checks
 from .metadata import _collisions, _failure_cases, _version
 from .pose_config import KIND, PoseStudyConfig

@@ -38,8 +38,8 @@ from ..files import atomic_write
 from ..model.poses import quaternions_from_cube, rotation_matrices
 from ..model.reach_bound import unreachable_poses
 from ..model.robots import Robot, robot_to_dict
+from ..numerics.pose_systems import pose_system
 from ..numerics.solve import solver_for
-from ..numerics.systems import pose_system
 from ..sourcedigest import source_digest
 from .resumable import load_units, run_units
 
