@@ -247,6 +247,9 @@ def test_content(site):
     assert omega.count('class="lam-slider"') == 4  # 2 segments × (held, pairs)
     method = (out / "puma-method.html").read_text(encoding="utf-8")
     assert "total degree" in method and "coopws precompute precompute/puma.toml" in method
+    # the IK's start: a sample grown by monodromy to the most solutions a 3-joint arm has
+    assert "has at most (4), so the set is complete" in _text(method)
+    assert "tracked 0 paths" not in _text(method)
     ur5 = (out / "robot-ur5.html").read_text(encoding="utf-8")
     assert (
         "robot-ur5-picture" in ur5 and "meshes of its URDF" in ur5

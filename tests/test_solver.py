@@ -66,6 +66,7 @@ def test_start_solve_counts_and_second_independent_solve(system, expected):
         assert start.stats["witness"] == 1
         assert "witness_short_of" not in start.stats  # the loops alone found them
     assert start.stats["monodromy_added"] == expected[0] - 1
+    assert distinct(start.solutions).size == start.count  # no point twice
     again, stats = solve_total_degree(
         system, start.p_star, np.random.default_rng(12345), TOTAL_DEGREE_OPTIONS
     )
@@ -576,3 +577,14 @@ def test_start_caches_are_keyed_by_system_and_seed():
     assert len(paths) == 4
     a, b = start_solution(planar, 0), start_solution(planar, 1)
     assert np.abs(a.p_star - b.p_star).max() > 1e-3 and a.count == b.count == 2
+
+
+def test_a_two_joint_arm_with_an_axis_off_z_has_no_root_bound():
+    """Two joints fitted to (x, y) with a tilted axis (an arm built in code: a file's 2-joint arm
+    must be planar) have more than a planar arm's 2 solutions (4 here): its start runs the
+    total-degree homotopy, not loops that would stop at 2."""
+    tilted_joint = replace(PLANAR.joints[0], axis=(0.0, 0.5, 3**0.5 / 2))
+    tilted = replace(PLANAR, joints=(tilted_joint, *PLANAR.joints[1:]))
+    assert ik_system(PLANAR).root_bound == 2 and ik_system(tilted).root_bound is None
+    start = start_solution(ik_system(tilted), seed=0, use_cache=False)
+    assert start.stats["paths"] == 16 and "sampled" not in start.stats and start.count == 4

@@ -82,17 +82,25 @@ def with_declared_segments(robot: Robot, data: dict, filename: str) -> Robot:
 
 
 # ---- checks on the whole chain ---------------------------------------------------------------
+def axes_off_z(robot: Robot) -> list[tuple[int, np.ndarray]]:
+    """(k, axis) of each joint k whose axis is not parallel to the root z axis (at q = 0)."""
+    out = []
+    for k in range(1, robot.n + 1):
+        _, axis = robot.joint_axis(k, np.zeros(robot.n))
+        if np.linalg.norm(np.cross(axis, [0.0, 0.0, 1.0])) > PARALLEL_TOL:
+            out.append((k, axis))
+    return out
+
+
 def check_chain(robot: Robot, where: str) -> None:
     """Refuse chains the position IK cannot serve: non-planar 2-joint arms, degenerate Jacobians."""
     if robot.planar:
-        for k in range(1, robot.n + 1):
-            _, axis = robot.joint_axis(k, np.zeros(robot.n))
-            if np.linalg.norm(np.cross(axis, [0.0, 0.0, 1.0])) > PARALLEL_TOL:
-                raise InputError(
-                    f"{where}: joint {robot.joints[k - 1].name}",
-                    [round(float(v), 9) for v in axis],
-                    "a 2-joint arm is planar: every axis must be parallel to the root z axis",
-                )
+        for k, axis in axes_off_z(robot)[:1]:
+            raise InputError(
+                f"{where}: joint {robot.joints[k - 1].name}",
+                [round(float(v), 9) for v in axis],
+                "a 2-joint arm is planar: every axis must be parallel to the root z axis",
+            )
     q = np.random.default_rng(7).uniform(-math.pi, math.pi, (5, robot.n))
     ratios = []
     for qi in q:

@@ -347,7 +347,7 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
     if system.witness is None:
         p_star = random_point(rng, len(system.params))
         solutions, stats = np.empty((0, system.n), dtype=complex), {"paths": 0}
-        if system.root_bound is not None:
+        if system.root_bound is not None and system.sample is not None:
             solutions, loop_stats = monodromy_complete(
                 system,
                 p_star,
@@ -361,6 +361,8 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
         if system.root_bound is None or solutions.shape[0] < system.root_bound:
             found, total_degree_stats = solve_total_degree(system, p_star, rng)
             merged = np.vstack([solutions, found])
+            if "sampled" in stats:  # the loops before the total-degree run, kept beside the later
+                stats.update({f"sample_{k}": v for k, v in loop_stats.items()})
             stats.update(total_degree_stats)
             merged = merged[distinct(merged)]
             solutions, loop_stats = monodromy_complete(system, p_star, merged, rng)

@@ -19,6 +19,7 @@ import numpy as np
 import sympy as sp
 
 from ..errors import InputError
+from ..model.chain_checks import axes_off_z
 from ..model.placement import placed
 from ..model.robots import Robot
 from .chains import WITNESS_IMAG
@@ -204,8 +205,16 @@ def ik_system(robot: Robot) -> PolynomialSystem:
         _interleave(c, s),
         tuple(target),
         sample=partial(position_sample, robot),
-        root_bound=POSITION_ROOT_BOUND[robot.dim],
+        root_bound=_root_bound(robot),
     )
+
+
+def _root_bound(robot: Robot) -> int | None:
+    """``POSITION_ROOT_BOUND`` of the arm's task; None for a 2-joint arm with an axis off the root
+    z axis (a file's arm cannot be one, ``chain_checks``), which may have up to 8 solutions."""
+    if robot.dim == 2 and axes_off_z(robot):
+        return None
+    return POSITION_ROOT_BOUND[robot.dim]
 
 
 def position_sample(robot: Robot, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

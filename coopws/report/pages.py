@@ -252,6 +252,8 @@ def _system_items(b, s: Dataset, system: dict) -> list:
             },
             "paths": st.get("paths", "?"),
             "witness": st.get("witness", 0),
+            "sampled": st.get("sampled", 0),
+            "root_bound": st.get("root_bound", "?"),
             "loops": st.get("monodromy_loops", "?"),
             "seconds": f"{st.get('seconds', 0):.3g}",
             "codes": ", ".join(f"{k}: {v}" for k, v in sorted(st.get("codes", {}).items())),
