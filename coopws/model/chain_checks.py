@@ -94,13 +94,14 @@ def axes_off_z(robot: Robot) -> list[tuple[int, np.ndarray]]:
 
 def check_chain(robot: Robot, where: str) -> None:
     """Refuse chains the position IK cannot serve: non-planar 2-joint arms, degenerate Jacobians."""
-    if robot.planar:
-        for k, axis in axes_off_z(robot)[:1]:
-            raise InputError(
-                f"{where}: joint {robot.joints[k - 1].name}",
-                [round(float(v), 9) for v in axis],
-                "a 2-joint arm is planar: every axis must be parallel to the root z axis",
-            )
+    off_z = axes_off_z(robot) if robot.planar else []
+    if off_z:
+        k, axis = off_z[0]
+        raise InputError(
+            f"{where}: joint {robot.joints[k - 1].name}",
+            [round(float(v), 9) for v in axis],
+            "a 2-joint arm is planar: every axis must be parallel to the root z axis",
+        )
     q = np.random.default_rng(7).uniform(-math.pi, math.pi, (5, robot.n))
     ratios = []
     for qi in q:

@@ -71,13 +71,18 @@ def reaches_target(chain, x: np.ndarray, params: np.ndarray, tol: float = 1e-6) 
     return error <= tol * scale
 
 
+def random_complex_angles(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(cos θ, sin θ) (n,) complex of n random complex angles near the real ones: |cos θ| grows as
+    cosh(Im θ), and a chain multiplies n of them."""
+    theta = rng.uniform(-np.pi, np.pi, n) + 1j * WITNESS_IMAG * rng.standard_normal(n)
+    return np.cos(theta), np.sin(theta)
+
+
 def pose_witness(chain: tuple[np.ndarray, ...], rng: np.random.Generator):
     """(p, x) for the pose system of the arm whose tool frame is M_0 · Rz(θ_1) · M_1 ⋯ Rz(θ_6) ·
     M_6 (``Robot.z_chain``): p = (position, quaternion at a random complex scale), x = the (c, s)
     of the random complex θ."""
-    # near the real angles: |cos θ| grows as cosh(Im θ), and the chain multiplies six of them
-    theta = rng.uniform(-np.pi, np.pi, 6) + 1j * WITNESS_IMAG * rng.standard_normal(6)
-    c, s = np.cos(theta), np.sin(theta)
+    c, s = random_complex_angles(rng, 6)
     frame = np.asarray(chain[0], dtype=complex)
     for k in range(6):
         turn = np.eye(4, dtype=complex)

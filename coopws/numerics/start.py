@@ -210,6 +210,12 @@ def monodromy_complete(
     return solutions, {"monodromy_loops": loops, "monodromy_added": added}
 
 
+def _sampled(system: PolynomialSystem) -> bool:
+    """The start grows from a sample within a root bound (``_solve_start``), not from a
+    total-degree run."""
+    return system.root_bound is not None and system.sample is not None
+
+
 def _moved_sample(system: PolynomialSystem, p_star: np.ndarray, rng: np.random.Generator):
     """One nonsingular solution at p* (1, n), or none (0, n): a sampled configuration moved from the
     target it reaches to p* by the parameter homotopy (another sample where a path fails)."""
@@ -265,7 +271,7 @@ def prepare_first_use(system: PolynomialSystem) -> None:
         return
     # a witness or a root bound (a generic arm) spares the total-degree run; should a special
     # arm need it, its kernels compile then
-    no_total_degree = system.witness is not None or system.root_bound is not None
+    no_total_degree = system.witness is not None or _sampled(system)
     path = write_kernels(system)
     helper = subprocess.Popen(
         [
@@ -347,7 +353,7 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
     if system.witness is None:
         p_star = random_point(rng, len(system.params))
         solutions, stats = np.empty((0, system.n), dtype=complex), {"paths": 0}
-        if system.root_bound is not None and system.sample is not None:
+        if _sampled(system):
             solutions, loop_stats = monodromy_complete(
                 system,
                 p_star,

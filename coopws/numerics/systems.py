@@ -22,7 +22,7 @@ from ..errors import InputError
 from ..model.chain_checks import axes_off_z
 from ..model.placement import placed
 from ..model.robots import Robot
-from .chains import WITNESS_IMAG
+from .chains import random_complex_angles
 from .coupled_witness import coupled_witness
 from .structure import expression_keys
 
@@ -220,8 +220,7 @@ def _root_bound(robot: Robot) -> int | None:
 def position_sample(robot: Robot, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """(p, x): the task point p (dim,) the arm reaches at random complex chain angles, whose (c, s)
     are x (2n,), interleaved as the unknowns."""
-    theta = rng.uniform(-np.pi, np.pi, robot.n) + 1j * WITNESS_IMAG * rng.standard_normal(robot.n)
-    c, s = np.cos(theta), np.sin(theta)
+    c, s = random_complex_angles(rng, robot.n)
     point = robot.task_point_cs(list(c), list(s))
     return np.array(point[: robot.dim], dtype=complex), np.column_stack([c, s]).ravel()
 
