@@ -1,3 +1,4 @@
+import importlib
 import json
 import os
 import subprocess
@@ -253,6 +254,28 @@ def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_
     assert all(v == 0 for misses in second.values() for v in misses)
     assert first["aside"] == [0] * 3
     assert sum(first["here"]) > 0 and first["compiled_unused"] == [0] * 4
+
+
+def test_a_process_with_the_lane_tracker_loaded_compiles_a_first_use_without_a_helper(
+    tmp_path, monkeypatch
+):
+    """Where the lane tracker is loaded (a study, a server, this test run), a first use starts no
+    helper process: the kernels compile here when first needed, and the arm answers."""
+    from coopws.numerics import start
+
+    importlib.import_module("coopws.numerics.lanes")
+    monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
+    spawned = []
+    monkeypatch.setattr(start.subprocess, "Popen", lambda *args, **kwargs: spawned.append(args))
+    robot = load_robot("planar2")
+    start.prepare_first_use(ik_system(robot))
+    assert spawned == []
+    points = np.random.default_rng(7).uniform(-2.0, 2.0, (200, 2))
+    result = Solver(ik_system(robot)).solve(points)
+    np.testing.assert_array_equal(
+        ik_counts(result, robot).m, _oracle_m(robot, points, oracles.planar2)[0]
+    )
+    assert spawned == []
 
 
 def test_make_install_compiles_the_shared_trackers_into_numbas_cache(tmp_path):

@@ -255,6 +255,7 @@ _COMPILE_FOR_START = (
     "compile_aside(sys.argv[1], sys.argv[2] == 'none')"
 )
 HELPER_TIMEOUT_S = 600
+LANE_TRACKER = "coopws.numerics.lanes"
 
 
 def prepare_first_use(system: PolynomialSystem) -> None:
@@ -266,8 +267,13 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     waits for the lane tracker, takes what is left of the total-degree functions from the other end
     (loading from the cache what the helper has finished) and stops the helper. A start from a
     witness or a sample within a root bound (``_solve_start``) runs no total-degree homotopy. Only
-    for a system whose kernels are not compiled yet (``kernels.kernels_ready``)."""
-    if kernels_ready(system):
+    for a system whose kernels are not compiled yet (``kernels.kernels_ready``), in a process that
+    has not loaded the lane tracker: in one that has (a study, a server, a test run), the kernels
+    compile here as they are first needed."""
+    if kernels_ready(system) or LANE_TRACKER in sys.modules:
+        # the helper's own task is the lane tracker; sharing a structure's kernels with it is
+        # about 1 s sooner but takes 5–14 s more CPU (BENCHMARKS.md, session 18): a loss where the
+        # other core is busy
         return
     # a witness or a root bound (a generic arm) spares the total-degree run; should a special
     # arm need it, its kernels compile then
