@@ -271,9 +271,7 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     has not loaded the lane tracker: in one that has (a study, a server, a test run), the kernels
     compile here as they are first needed."""
     if kernels_ready(system) or LANE_TRACKER in sys.modules:
-        # the helper's own task is the lane tracker; sharing a structure's kernels with it is
-        # about 1 s sooner but takes 5–14 s more CPU (BENCHMARKS.md, session 18): a loss where the
-        # other core is busy
+        # sharing the kernels alone with a helper: ~1 s sooner, 5–14 s more CPU (BENCHMARKS.md)
         return
     # a witness or a root bound (a generic arm) spares the total-degree run; should a special
     # arm need it, its kernels compile then
