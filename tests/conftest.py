@@ -3,7 +3,8 @@ import tempfile
 
 # One kernel/start cache for the whole test session, outside the user's ~/.cache.
 os.environ.setdefault("COOPWS_CACHE", os.path.join(tempfile.gettempdir(), "coopws-test-cache"))
-# Pose arms run the kernels every 6-joint arm shares: one compile for the suite, not one per arm.
+# Arms run the kernels every arm of their kind shares (6-joint pose, 3-joint and planar 2-joint
+# position arms): one compile for the suite, not one per arm.
 # tests/test_tiers.py shows the specialised kernels give the same endpoints and tests the choice.
 os.environ.setdefault("COOPWS_KERNELS", "shared")
 

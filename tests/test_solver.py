@@ -76,12 +76,15 @@ def test_start_solve_counts_and_second_independent_solve(system, expected):
     assert distinct(merged).size == expected[0]
 
 
-def test_a_sampled_start_below_its_root_bound_is_completed_by_a_total_degree_run():
+@pytest.mark.parametrize("tier, paths", [("own", 144), ("shared", 216)])
+def test_a_sampled_start_below_its_root_bound_is_completed_by_a_total_degree_run(tier, paths):
     """A bound above the arm's count (5 for a 3-joint arm, whose most is 4) is never reached: the
-    loops stop quiet and the total-degree run (144 paths) adds nothing the loops missed."""
-    system = replace(ik_system(PUMA), root_bound=5)
+    loops stop quiet and the total-degree run (144 paths; 216 for the shared form's full support)
+    adds nothing the loops missed."""
+    own = ik_system(PUMA)
+    system = replace(own if tier == "own" else own.shared(), root_bound=5)
     start = start_solution(system, seed=0, use_cache=False)
-    assert start.count == 4 and start.stats["paths"] == 144 and start.stats["sampled"] == 1
+    assert start.count == 4 and start.stats["paths"] == paths and start.stats["sampled"] == 1
     assert start.stats["nonsingular_solutions"] == 4
 
 

@@ -1,6 +1,7 @@
-"""The two tiers of a pose arm's kernels (``kernels.tiered``): the program every 6-joint arm shares,
-which answers a new arm at once, and the arm's own sparser one, compiled aside. Both give the same
-endpoints; the choice between them follows what is compiled and $COOPWS_KERNELS."""
+"""The two tiers of an arm's kernels (``kernels.tiered``): the program every arm of its kind shares
+(every 6-joint pose arm; every 3-joint, or planar 2-joint, position arm), which answers a new arm
+at once, and the arm's own sparser one, compiled aside. Both give the same endpoints; the choice
+between them follows what is compiled and $COOPWS_KERNELS; studies run the arm's own."""
 
 import pickle
 import subprocess
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from coopws import api
+from coopws.counts.multiplicity import ik_counts
 from coopws.errors import InputError
 from coopws.model.robot_files import parse_robot
 from coopws.numerics import kernels, solve
@@ -25,12 +27,14 @@ from coopws.numerics.kernels import (
 )
 from coopws.numerics.pose_systems import pose_system
 from coopws.numerics.solve import Solver
-from coopws.numerics.systems import ik_system
+from coopws.numerics.systems import coupled_system, ik_system
 from coopws.numerics.tracker import ReturnCode
+from coopws.study import chunks, metadata, run
+from coopws.study.config import parse_study
 
 from . import oracle_pose as oracle
 from .oracle_pose import pose_rows
-from .support import arm_toml, random_arm
+from .support import SMALL, arm_toml, random_arm
 
 ROBOTS = Path(__file__).resolve().parents[1] / "coopws" / "data" / "robots"
 
@@ -54,6 +58,92 @@ def test_every_six_joint_arm_shares_one_program_in_the_shared_tier():
     assert {v for _, v in ur5.shared().coefficients} >= {0.0, 1.0}
 
 
+def _random_position_arm(seed):
+    """A random 3R arm with a zero offset and a right-angle twist: zeros of its own."""
+    arm = random_arm(np.random.default_rng(seed))
+    _, a, _, offset, lo, hi = arm["rows"][1]
+    arm["rows"][1] = (90.0, a, 0.0, offset, lo, hi)
+    return parse_robot(arm_toml(arm, f"tiers3r{seed}"), "tiers3r.toml")
+
+
+def test_every_position_arm_of_a_kind_shares_one_program_in_the_shared_tier():
+    """The shared form of every 3-joint arm (the PUMA, the UR5, the IRB 120, a URDF arm, a random
+    arm with zeros of its own) is one structure, the planar 2-joint arms' another; their own forms
+    differ, and the shared form holds the arm's zeros as coefficients."""
+    arms = [api.load_robot(n) for n in ("puma3", "ur5", "irb120", "ur5-urdf")]
+    arms += [_random_position_arm(1)]
+    assert len({kernel_path(ik_system(r, shared=True)) for r in arms}) == 1
+    assert len({kernel_path(ik_system(r)) for r in arms}) == len(arms)
+    planar = [api.load_robot("planar2"), parse_robot(PLANAR_ARM, "planar.toml")]
+    assert len({kernel_path(ik_system(r).shared()) for r in planar}) == 1
+    puma = ik_system(arms[0]).shared()
+    assert len(puma.coefficients) == 81 and {v for _, v in puma.coefficients} >= {0.0}
+
+
+PLANAR_ARM = """name = "planar-other"
+convention = "standard"
+planar = true
+[[joints]]
+alpha_deg = 0.0
+a = 0.7
+d = 0.0
+min_deg = -150.0
+max_deg = 150.0
+[[joints]]
+alpha_deg = 0.0
+a = 0.45
+d = 0.0
+offset_deg = 30.0
+min_deg = -90.0
+max_deg = 160.0
+"""
+
+
+@pytest.mark.parametrize("name", ["puma3", "random3r", "planar2"])
+def test_the_two_tiers_of_a_position_arm_give_the_same_endpoints_and_counts(name):
+    """2,000 uniform points: the same p*, start solutions, codes and m; endpoints equal to 1e-12,
+    or to their condition number times the unit roundoff where that is larger."""
+    robot = _random_position_arm(2) if name == "random3r" else api.load_robot(name)
+    own = ik_system(robot)
+    a, b = Solver(own), Solver(own.shared())
+    np.testing.assert_array_equal(a.start.p_star, b.start.p_star)
+    np.testing.assert_allclose(a.start.solutions, b.start.solutions, rtol=0, atol=1e-12)
+    reach = float(np.abs(robot.fk(np.zeros(robot.n))).max()) + 0.5
+    points = np.random.default_rng(4).uniform(-reach, reach, (2000, robot.dim))
+    ra, rb = a.solve(points), b.solve(points)
+    _assert_same_endpoints(ra, rb, successes=0.5)
+    np.testing.assert_array_equal(ik_counts(ra, robot).m, ik_counts(rb, robot).m)
+
+
+def _assert_same_endpoints(ra, rb, successes):
+    """The same codes, more than ``successes`` of them SUCCESS, and endpoints equal to 1e-12 or
+    to the condition number times the unit roundoff; returns how far each endpoint moved."""
+    np.testing.assert_array_equal(ra.codes, rb.codes)
+    ok = ra.codes == ReturnCode.SUCCESS
+    assert ok.sum() > successes * ok.size
+    moved = np.abs(ra.x - rb.x).max(axis=-1)[ok]
+    np.testing.assert_array_less(moved, np.maximum(1e-12, ra.cond[ok] * np.finfo(float).eps))
+    return moved
+
+
+def test_a_study_runs_the_arms_own_kernels(monkeypatch, tmp_path):
+    """Every solver a position study asks for (its chunks, its warm-up, its metadata) is a long
+    run's: one program per arm for every chunk, whatever is compiled."""
+    asked = []
+    for module in (chunks, run, metadata):
+        real = module.solver_for
+        monkeypatch.setattr(
+            module,
+            "solver_for",
+            lambda system, seed=0, long_run=False, real=real: (
+                asked.append((system.name, long_run)) or real(system, seed, long_run)
+            ),
+        )
+    config = parse_study(SMALL | {"samples": 60, "chunk_size": 30, "maps": {"resolution": 3}})
+    run.precompute(config, tmp_path, quiet=True)
+    assert asked and all(long_run for _, long_run in asked), asked
+
+
 def test_the_two_tiers_give_the_same_endpoints():
     """ur5-pose at 300 FK poses of in-limit configurations and 300 poses in its box x SO(3): the
     same codes, and endpoints equal to 1e-12, or to their condition number times the unit roundoff
@@ -66,12 +156,7 @@ def test_the_two_tiers_give_the_same_endpoints():
     a, b = Solver(own), Solver(own.shared())
     np.testing.assert_allclose(a.start.p_star, b.start.p_star, rtol=0, atol=0)
     np.testing.assert_allclose(a.start.solutions, b.start.solutions, rtol=0, atol=1e-12)
-    ra, rb = a.solve(params), b.solve(params)
-    np.testing.assert_array_equal(ra.codes, rb.codes)
-    ok = ra.codes == ReturnCode.SUCCESS
-    assert ok.sum() > 0.9 * ok.size
-    moved = np.abs(ra.x - rb.x).max(axis=-1)[ok]
-    np.testing.assert_array_less(moved, np.maximum(1e-12, ra.cond[ok] * np.finfo(float).eps))
+    moved = _assert_same_endpoints(a.solve(params), b.solve(params), successes=0.9)
     assert np.quantile(moved, 0.99) < 1e-13
     assert 0 < np.count_nonzero(api.solve_poses("ur5-pose", params).counts.m)
 
@@ -85,7 +170,7 @@ def _stamp(system):
 def test_auto_runs_the_compiled_tier_and_compiles_the_other_aside(monkeypatch, tmp_path):
     """auto: the arm's own kernels once compiled; else the shared ones where those are, its own
     compiled aside; else its own now and the shared ones aside. specialised and shared choose
-    always; a position system has one tier."""
+    always; a coupled system has one tier."""
     monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
     own = pose_system(_random_pose_arm(4))
     shared = own.shared()
@@ -96,7 +181,9 @@ def test_auto_runs_the_compiled_tier_and_compiles_the_other_aside(monkeypatch, t
     _stamp(own)
     assert tiered(own, "auto") == (own, None)
     planar = ik_system(api.load_robot("planar2"))
-    assert tiered(planar, "shared") == (planar, None)
+    assert tiered(planar, "shared") == (planar.shared(), None)
+    coupled = coupled_system(api.load_robot("planar2"), "2", api.load_robot("planar2"), 0.0)
+    assert tiered(coupled, "shared") == (coupled, None)
 
 
 def test_kernel_tier_reads_the_environment_and_refuses_other_values(monkeypatch):

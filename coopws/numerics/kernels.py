@@ -5,8 +5,9 @@ process of a first use, ``start.prepare_first_use``); numba's ``cache=True`` kee
 beside the module, so a second run, or another arm of the same structure, compiles nothing.
 ``kernels_for`` binds a structure's compiled steps to one system's coefficients.
 
-Two tiers where a system has a shared form (``PolynomialSystem.shared``: a pose arm's equations with
-every number a coefficient, one program for every 6-joint arm): ``tiered`` picks the system whose
+Two tiers where a system has a shared form (``PolynomialSystem.shared``: an arm's equations with
+every number a coefficient, zeros included, one program for every 6-joint pose arm, another for
+every 3-joint position arm, another for every planar 2-joint one): ``tiered`` picks the system whose
 kernels a solver runs. A new arm answers at once with the shared kernels while its own, sparser and
 faster per path (BENCHMARKS.md, session 15), compile in a process of their own for later runs
 (``COOPWS_KERNELS`` chooses otherwise: ``specialised`` or ``shared`` always).

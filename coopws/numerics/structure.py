@@ -11,7 +11,9 @@ enters several terms (joint 1's rotation writes it into the x and the y equation
 lets the generated code share their subexpressions as it does with numbers. Systems with the same
 supports, unit entries and pattern of equal magnitudes share one compiled program: every general 3R
 arm does, whatever its twists, lengths and offsets; the PUMA and the UR arms, whose right-angle
-twists drop terms, have programs of their own (the UR5 and the UR10 share one).
+twists drop terms, have programs of their own (the UR5 and the UR10 share one). Every arm also has
+a shared form whose support is its kind's full one (``ik_system(robot, shared=True)``, written with
+its coefficients): the program a new arm answers with whatever its zeros (``kernels.tiered``).
 """
 
 from __future__ import annotations
@@ -121,10 +123,10 @@ def _written_split(system: PolynomialSystem) -> Split:
         [str(u) for u in system.unknowns],
         [str(p) for p in system.params],
         [str(k) for k in symbols],
-    ]
+    ] + (["expanded"] if system.expanded else [])  # Horner's form and a total-degree homotopy
     digest = hashlib.sha256(json.dumps(payload).encode()).hexdigest()[:20]
     structural = replace(
         system, name=f"structure:{digest}", coefficients=(), witness=None, factors=()
     )
     values = np.array([value for _, value in system.coefficients], dtype=np.float64)
-    return Split(Structure(structural, symbols, digest, product_form=True), values)
+    return Split(Structure(structural, symbols, digest, product_form=not system.expanded), values)

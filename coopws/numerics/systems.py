@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,7 +25,7 @@ from ..model.placement import placed
 from ..model.robots import Robot
 from .chains import random_complex_angles
 from .coupled_witness import coupled_witness
-from .structure import expression_keys
+from .structure import COEFFICIENT_PREFIX, expression_keys
 
 COORDS = ("x", "y", "z")
 DROP_TOL = 1e-12
@@ -53,8 +54,12 @@ class PolynomialSystem:
         coupled system δ (metres) and a (0 to 1), for the pose system the quaternion.
     coefficients : tuple of (str, float)
         Empty for expanded equations with numbers in them. Otherwise the equations are written
-        unexpanded (products of the chain's transforms) with real symbols in place of the arm's
-        numbers, and these are the symbols' names and values.
+        with real symbols in place of the arm's numbers, and these are the symbols' names and
+        values: unexpanded (products of the chain's transforms), or with ``expanded`` a sum over
+        monomials, one symbol each.
+    expanded : bool
+        The written equations are expanded polynomials (``ik_system(robot, shared=True)``): their
+        kernels get Horner's form and a total-degree homotopy as for numbers.
     witness : callable or None
         ``witness(rng)`` -> (p, x): a generic complex parameter point and one solution there (or
         (k, n): several, or all of them); the start solve then grows the solution set by
@@ -98,6 +103,7 @@ class PolynomialSystem:
     sample: Callable | None = field(default=None, compare=False)
     root_bound: int | None = field(default=None, compare=False)
     initial_step: float = field(default=0.5, compare=False)
+    expanded: bool = False
 
     @property
     def n(self) -> int:
@@ -186,27 +192,59 @@ def _target_symbols(robot: Robot):
 
 
 @cache
-def ik_system(robot: Robot) -> PolynomialSystem:
+def ik_system(robot: Robot, shared: bool = False) -> PolynomialSystem:
     """Position IK of ``robot``: its task point = (x, y[, z]), and c_j^2 + s_j^2 = 1 per joint.
 
     Unknowns (c_1, s_1, ..., c_n, s_n) are cos/sin of the chain angles θ_j (offsets included);
     parameters the target in metres. InputError unless the arm has as many joints as task
     dimensions.
+
+    With ``shared``, the same polynomials over the full support of an n-joint arm's task point
+    (every product of one of 1, c_j, s_j per joint), each monomial's coefficient a symbol, zero
+    where this arm has no such term: one program for every arm with n joints in the task's
+    dimension, whatever its zeros and right angles (the first tier, ``kernels.tiered``).
     """
     _check_square(robot)
     c, s = _cs_symbols(1, robot.n)
     ee = robot.task_point_cs(c, s)
     target = _target_symbols(robot)
     equations = [_polynomial(ee[i] - target[i]) for i in range(robot.dim)]
+    coefficients = ()
+    if shared:
+        equations, coefficients = _full_support(equations, c, s, target)
     equations += [sp.expand(sj**2 + cj**2 - 1) for cj, sj in zip(c, s)]
     return PolynomialSystem(
         f"ik:{robot.name}",
         tuple(equations),
         _interleave(c, s),
         tuple(target),
+        coefficients,
+        shared=None if shared else partial(ik_system, robot, True),
         sample=partial(position_sample, robot),
         root_bound=_root_bound(robot),
+        expanded=shared,
     )
+
+
+def _full_support(equations, c, s, target):
+    """The task equations ``equations`` (point − target) written as Σ k_m·monomial_m − target over
+    every monomial with one of 1, c_j, s_j per joint (their multilinear support), with the
+    (name, value) of every k_m: the same numbers, the arm's zeros as coefficients."""
+    unknowns = _interleave(c, s)
+    monomials = list(itertools.product(*[((0, 0), (1, 0), (0, 1))] * len(c)))
+    written, coefficients = [], []
+    for i, equation in enumerate(equations):
+        terms = sp.Poly(equation + target[i], *unknowns).as_dict()
+        exponents = [sum(m, ()) for m in monomials]
+        if not set(terms) <= set(exponents):
+            raise ValueError(f"task equation {i} is not multilinear in the joints' (c, s)")
+        total = -target[i]
+        for e in exponents:
+            name = f"{COEFFICIENT_PREFIX}{len(coefficients)}"
+            coefficients.append((name, float(terms.get(e, 0.0))))
+            total += sp.Symbol(name, real=True) * sp.prod(u**k for u, k in zip(unknowns, e) if k)
+        written.append(total)
+    return written, tuple(coefficients)
 
 
 def _root_bound(robot: Robot) -> int | None:

@@ -174,7 +174,7 @@ def compute_samples(study: StudyConfig, points: np.ndarray) -> SamplesChunk:
     """Algorithm 1 on a chunk of samples: m1; m2 per (helper, ψ, δ); m_f and n_pairs per (helper, ψ,
     δ, a, segment); with [collisions], each one's collision-free count beside it."""
     r1 = study.r1
-    res1 = solver_for(ik_system(r1), study.seed).solve(points)
+    res1 = solver_for(ik_system(r1), study.seed, long_run=True).solve(points)
     c1 = ik_counts(res1, r1)
     T = points.shape[0]
     H, Y, D, A, G = (
@@ -208,7 +208,7 @@ def compute_samples(study: StudyConfig, points: np.ndarray) -> SamplesChunk:
     apart = study.footprint_ok()  # (H, D)
     grasp_points = None  # the same for every δ, ψ and helper: computed with the first cells
     for h, r2 in enumerate(study.r2):
-        solver2 = solver_for(ik_system(r2), study.seed)
+        solver2 = solver_for(ik_system(r2), study.seed, long_run=True)
         for y, yaw in enumerate(study.yaw2_deg):
             for d, delta in enumerate(study.delta):
                 if not apart[h, d]:
@@ -275,7 +275,7 @@ def compute_maps(study: StudyConfig, points: np.ndarray) -> MapsChunk:
     """Maps on grid points: m1 and the out-of-limit count, and m_f, n_pairs for every map cell;
     with [collisions], each one's collision-free count beside it."""
     r1 = study.r1
-    res1 = solver_for(ik_system(r1), study.seed).solve(points)
+    res1 = solver_for(ik_system(r1), study.seed, long_run=True).solve(points)
     c1 = ik_counts(res1, r1)
     m_f = np.zeros((points.shape[0], len(study.map_cells)), dtype=np.int16)
     n_pairs, failed_cells, singular_cells = (
@@ -292,7 +292,9 @@ def compute_maps(study: StudyConfig, points: np.ndarray) -> MapsChunk:
     frames1 = r1.body_frames(c1.q)
     for j, (_, grasp) in enumerate(study.map_cells):
         r2 = grasp.robot2  # the helper's model, resolved by the config
-        pf = decomposed(r1, c1, grasp, solver_for(ik_system(r2), study.seed), r2, frames1=frames1)
+        pf = decomposed(
+            r1, c1, grasp, solver_for(ik_system(r2), study.seed, long_run=True), r2, frames1=frames1
+        )
         # decomposed counts robot 1's paths too: keep robot 2's here
         m_f[:, j], n_pairs[:, j], failed_cells[:, j] = pf.m_f, pf.n_pairs, pf.failed - c1.failed
         singular_cells[:, j] = pf.singular - c1.singular

@@ -130,7 +130,7 @@ def _systems(study: StudyConfig) -> list[dict]:
     systems = []
     for robot in {study.robot1: study.r1, **dict(zip(study.robot2, study.r2))}.values():
         system = ik_system(robot)
-        start = solver_for(system, study.seed).start
+        start = solver_for(system, study.seed, long_run=True).start
         systems.append(
             {
                 "name": system.name,

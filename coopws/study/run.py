@@ -212,7 +212,7 @@ def _resume(study: StudyConfig, directory: Path) -> tuple[list, dict]:
 def _warm_up(study: StudyConfig) -> None:
     """Start solves before the progress bar starts (they are cached on disk per system and seed)."""
     for robot in (study.r1, *study.r2):
-        solver_for(ik_system(robot), study.seed)
+        solver_for(ik_system(robot), study.seed, long_run=True)
 
 
 def connect(scheduler: str, workers: int | None):
