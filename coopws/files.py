@@ -54,3 +54,18 @@ def exclusive(lock: Path) -> Iterator[None]:
         except OSError:
             pass
         yield
+
+
+def held_elsewhere(lock: Path) -> bool:
+    """Whether another process (or another open handle) holds the lock on ``lock`` now; False where
+    there are no locks to take (``exclusive``)."""
+    if fcntl is None or not lock.exists():
+        return False
+    try:
+        with open(lock, "a") as handle:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+    return False

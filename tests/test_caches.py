@@ -239,3 +239,39 @@ def test_numbas_cache_recompiles_a_function_when_a_module_it_inlines_from_change
     assert answer() == ["2.0", "1\n"]  # from the cache
     (package / "numerics" / "probe_a.py").write_text(helper.format("3.0"))
     assert answer()[0] == "3.0"
+
+
+def test_a_process_waiting_for_another_one_compiling_a_structure_compiles_from_the_other_end(
+    tmp_path, monkeypatch
+):
+    """While another process holds a structure's compile lock, ``kernels_for`` compiles the
+    parameter homotopy's functions from the last one back (loading what the other has finished)
+    instead of idling, then waits and loads; with the lock free it takes no such share."""
+    import fcntl
+
+    monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
+    monkeypatch.setattr(kernels, "_LOADED", {})
+    shares = []
+    monkeypatch.setattr(
+        kernels,
+        "compile_aside",
+        lambda path, no_total_degree: shares.append((path, no_total_degree)),
+    )
+    system = ik_system(load_robot("planar2"))
+    path = kernels.kernel_path(system)
+    lock = path.with_suffix(".lock")
+    lock.parent.mkdir(parents=True)
+    with open(lock, "a") as other:  # the other process's handle: flock tells handles apart
+        fcntl.flock(other, fcntl.LOCK_EX)
+        waiting = threading.Thread(target=kernels_for, args=(system,))
+        waiting.start()
+        deadline = time.monotonic() + 30
+        while not shares and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert waiting.is_alive()  # its share done, it waits for the lock
+    waiting.join(120)
+    assert shares == [(path, True)] and kernels.kernels_ready(system)
+    monkeypatch.setattr(kernels, "_LOADED", {})
+    path.with_suffix(".ready").unlink()
+    kernels_for(system)
+    assert shares == [(path, True)]

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from ..errors import InputError
-from ..files import atomic_write, cache_dir, exclusive
+from ..files import atomic_write, cache_dir, exclusive, held_elsewhere
 from ..sourcedigest import source_digest
 from .codegen import KERNEL_MODULES, kernel_source
 from .structure import split
@@ -246,7 +246,11 @@ def kernels_for(system: PolynomialSystem) -> Kernels:
     path = kernel_path(system)
     key = path.stem.removeprefix("k_")
     if key not in _LOADED:
-        with exclusive(path.with_suffix(".lock")):  # another process compiling it: wait, then load
+        lock = path.with_suffix(".lock")
+        if not kernels_ready(system) and held_elsewhere(lock):
+            # another process is compiling them: this one takes them from the other end, not idle
+            compile_aside(write_kernels(system), no_total_degree=True)
+        with exclusive(lock):  # another process compiling it: wait, then load
             module = _import_kernels(write_kernels(system))
             _compile(module, "param_")
             _stamp_ready(path)
