@@ -138,6 +138,7 @@ def first_use_figures(figures: dict) -> None:
                 if label == "structure_cached":  # another arm of the same structure first
                     other = [coopws, "solve", str(files[0]), *map(str, point)]
                     subprocess.run(other, env=env, check=True, capture_output=True)
+                    _both_tiers_compiled(cache, files[0])
                 else:
                     env["NUMBA_CACHE_DIR"] = str(cache / "numba")
                 if label == "trackers_cached":
@@ -145,6 +146,27 @@ def first_use_figures(figures: dict) -> None:
                 began = time.perf_counter()
                 subprocess.run(solve, env=env, check=True, capture_output=True)
                 figures[f"first_use_{kind}_{label}_s"] = time.perf_counter() - began
+                _both_tiers_compiled(cache, files[1])  # the tier left to the background
+
+
+def _both_tiers_compiled(cache: Path, arm: Path, timeout_s: float = 600.0) -> None:
+    """Wait until both tiers' kernels of ``arm`` are compiled in ``cache`` (a ready stamp, or a
+    failure's report): the tier a first use leaves to a background process would slow the next
+    figure."""
+    from coopws import api
+    from coopws.numerics.kernels import kernel_path
+    from coopws.numerics.systems import ik_system
+
+    own = ik_system(api.load_robot(str(arm)))
+    stems = [cache / "kernels" / kernel_path(s).stem for s in (own, own.shared())]
+    deadline = time.monotonic() + timeout_s
+    while not all(
+        stem.with_suffix(".ready").exists() or stem.with_suffix(".failed").exists()
+        for stem in stems
+    ):
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"background compiles still running after {timeout_s:.0f} s")
+        time.sleep(0.2)
 
 
 def study_run(config: Path, label: str) -> dict:
