@@ -241,14 +241,23 @@ def test_numbas_cache_recompiles_a_function_when_a_module_it_inlines_from_change
     assert answer()[0] == "3.0"
 
 
+def _held(lock: Path):
+    """The lock held through a handle of its own, as another process would hold it."""
+    import fcntl
+
+    handle = open(lock, "a")
+    fcntl.flock(handle, fcntl.LOCK_EX)
+    return handle
+
+
+@pytest.mark.parametrize("peers", [0, 1])
 def test_a_process_waiting_for_another_one_compiling_a_structure_compiles_from_the_other_end(
-    tmp_path, monkeypatch
+    tmp_path, monkeypatch, peers
 ):
     """While another process holds a structure's compile lock, ``kernels_for`` compiles the
     parameter homotopy's functions from the last one back (loading what the other has finished)
-    instead of idling, then waits and loads; with the lock free it takes no such share."""
-    import fcntl
-
+    instead of idling, then waits and loads; not where another waiting process already does
+    (``peers``); with the lock free it takes no such share."""
     monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
     monkeypatch.setattr(kernels, "_LOADED", {})
     shares = []
@@ -259,19 +268,21 @@ def test_a_process_waiting_for_another_one_compiling_a_structure_compiles_from_t
     )
     system = ik_system(load_robot("planar2"))
     path = kernels.kernel_path(system)
-    lock = path.with_suffix(".lock")
-    lock.parent.mkdir(parents=True)
-    with open(lock, "a") as other:  # the other process's handle: flock tells handles apart
-        fcntl.flock(other, fcntl.LOCK_EX)
-        waiting = threading.Thread(target=kernels_for, args=(system,))
-        waiting.start()
-        deadline = time.monotonic() + 30
-        while not shares and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert waiting.is_alive()  # its share done, it waits for the lock
+    path.parent.mkdir(parents=True)
+    holders = [_held(path.with_suffix(".lock"))]
+    holders += [_held(path.with_suffix(".peer.lock")) for _ in range(peers)]
+    waiting = threading.Thread(target=kernels_for, args=(system,))
+    waiting.start()
+    deadline = time.monotonic() + (30 if not peers else 3)
+    while not shares and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert waiting.is_alive()  # its share done (or left to the peer), it waits for the lock
+    for handle in holders:
+        handle.close()
     waiting.join(120)
-    assert shares == [(path, True)] and kernels.kernels_ready(system)
+    expected = [] if peers else [(path, True)]
+    assert shares == expected and kernels.kernels_ready(system)
     monkeypatch.setattr(kernels, "_LOADED", {})
     path.with_suffix(".ready").unlink()
     kernels_for(system)
-    assert shares == [(path, True)]
+    assert shares == expected

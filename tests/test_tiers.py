@@ -139,7 +139,8 @@ def test_a_study_runs_the_arms_own_kernels(monkeypatch, tmp_path):
                 asked.append((system.name, long_run)) or real(system, seed, long_run)
             ),
         )
-    config = parse_study(SMALL | {"samples": 60, "chunk_size": 30, "maps": {"resolution": 3}})
+    maps = {"resolution": 3, "cells": SMALL["maps"]["cells"]}  # the maps' helper solver too
+    config = parse_study(SMALL | {"samples": 60, "chunk_size": 30, "maps": maps})
     run.precompute(config, tmp_path, quiet=True)
     assert asked and all(long_run for _, long_run in asked), asked
 

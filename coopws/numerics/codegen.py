@@ -390,7 +390,7 @@ def kernel_source(system: PolynomialSystem) -> str:
     pairs = structure.system.pairs
     param, param_signatures = _homotopy_source(param_parts(structure), "param", pairs)
     total_degree, total_degree_signatures = [], []
-    if not structure.product_form:  # a written system starts from its witness (monodromy)
+    if not structure.product_form:  # chain products: a start from a witness (monodromy) only
         total_degree, total_degree_signatures = _homotopy_source(
             total_degree_parts(structure), "total_degree", 0
         )

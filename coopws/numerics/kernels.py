@@ -211,7 +211,7 @@ def tiered(
     ``system`` and its shared form, if it has one. ``auto``: its own kernels where they are
     compiled; else the shared ones where those are (its own compile aside); else its own now and
     the shared ones aside, for the next arm. ``specialised``: its own always; ``shared``: the shared
-    form always. An arm with no exact zero or right angle has one program for both."""
+    form always. A pose arm with no exact zero or right angle has one program for both."""
     if system.shared is None or tier == "specialised":
         return system, None
     shared = system.shared()
@@ -248,8 +248,11 @@ def kernels_for(system: PolynomialSystem) -> Kernels:
     if key not in _LOADED:
         lock = path.with_suffix(".lock")
         if not kernels_ready(system) and held_elsewhere(lock):
-            # another process is compiling them: this one takes them from the other end, not idle
-            compile_aside(write_kernels(system), no_total_degree=True)
+            # another process is compiling them: one waiting process takes them from the other
+            # end rather than idle (more would compile the same functions twice)
+            with exclusive(path.with_suffix(".peer.lock"), wait=False) as peer:
+                if peer:
+                    compile_aside(write_kernels(system), no_total_degree=True)
         with exclusive(lock):  # another process compiling it: wait, then load
             module = _import_kernels(write_kernels(system))
             _compile(module, "param_")

@@ -219,7 +219,7 @@ def ik_system(robot: Robot, shared: bool = False) -> PolynomialSystem:
         _interleave(c, s),
         tuple(target),
         coefficients,
-        shared=None if shared else partial(ik_system, robot, True),
+        shared=None if shared else partial(ik_system, robot, shared=True),
         sample=partial(position_sample, robot),
         root_bound=_root_bound(robot),
         expanded=shared,

@@ -129,8 +129,8 @@ def _systems(study: StudyConfig) -> list[dict]:
     """Each distinct arm's IK system and its start solutions, as recorded in the metadata."""
     systems = []
     for robot in {study.robot1: study.r1, **dict(zip(study.robot2, study.r2))}.values():
-        system = ik_system(robot)
-        start = solver_for(system, study.seed, long_run=True).start
+        solver = solver_for(ik_system(robot), study.seed, long_run=True)
+        system, start = solver.system, solver.start  # the tier the study ran ($COOPWS_KERNELS)
         systems.append(
             {
                 "name": system.name,
