@@ -174,6 +174,6 @@ def pose_system(robot: Robot, shared: bool = False) -> PolynomialSystem:
         coefficients,
         partial(pose_witness, chain),
         partial(reaches_target, chain),
-        shared=None if shared else partial(pose_system, robot, True),
+        shared=None if shared else partial(pose_system, robot, shared=True),
         initial_step=POSE_INITIAL_STEP,
     )

@@ -231,11 +231,11 @@ def _full_support(equations, c, s, target):
     every monomial with one of 1, c_j, s_j per joint (their multilinear support), with the
     (name, value) of every k_m: the same numbers, the arm's zeros as coefficients."""
     unknowns = _interleave(c, s)
-    monomials = list(itertools.product(*[((0, 0), (1, 0), (0, 1))] * len(c)))
+    per_joint = ((0, 0), (1, 0), (0, 1))  # the exponents of (c_j, s_j) in 1, c_j, s_j
+    exponents = [sum(m, ()) for m in itertools.product(per_joint, repeat=len(c))]
     written, coefficients = [], []
     for i, equation in enumerate(equations):
         terms = sp.Poly(equation + target[i], *unknowns).as_dict()
-        exponents = [sum(m, ()) for m in monomials]
         if not set(terms) <= set(exponents):
             raise ValueError(f"task equation {i} is not multilinear in the joints' (c, s)")
         total = -target[i]
