@@ -4,6 +4,7 @@ ever sees one half-written."""
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -25,7 +26,7 @@ def cache_dir() -> Path:
 def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     """``write(tmp)`` to a temporary file beside ``path``, then rename it over ``path`` (atomic)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}-{threading.get_ident()}")  # per writer
     try:
         write(tmp)
         os.replace(tmp, path)
@@ -65,13 +66,5 @@ def held_elsewhere(lock: Path) -> bool:
     there are no locks to take (``exclusive``). Not for a lock another thread of this process may
     hold: on NFS, flock is emulated by POSIX locks, which belong to the process, and the probe
     would release the other thread's lock (``solve.solver_for`` keeps first uses to one thread)."""
-    if fcntl is None or not lock.exists():
-        return False
-    try:
-        with open(lock, "a") as handle:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return True
-    except OSError:
-        return False
-    return False
+    with exclusive(lock, wait=False) as free:
+        return not free

@@ -174,10 +174,12 @@ def test_processes_needing_one_start_solve_at_once_solve_it_once(tmp_path, monke
 
 def test_processes_needing_one_uncompiled_structure_at_once_compile_it_in_turn(monkeypatch):
     """No two callers compile a structure's kernels at the same time: the second waits for the
-    first (then loads numba's cache, which the first has written)."""
+    first (then loads numba's cache, which the first has written). A waiter's share from the other
+    end (tested below) is left out: it overlaps by design."""
     system = ik_system(load_robot("planar2"))
     spans = []
     compile_ = kernels._compile
+    monkeypatch.setattr(kernels, "compile_aside", lambda path, no_total_degree: None)
 
     def timed(*args, **kwargs):
         begin = time.monotonic()
