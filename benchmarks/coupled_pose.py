@@ -23,8 +23,8 @@ from coopws.numerics.coupled_pose import coupled_pose_system
 from coopws.numerics.pose_systems import pose_system
 
 ROOT = Path(__file__).resolve().parent.parent
-# the first use's way (a helper process compiles half: ``start.prepare_first_use``), or one
-# process
+# the first use's way (a helper process compiles half: ``first_use.prepare_first_use``), or
+# one process
 FIRST_USE = (
     "from coopws import api; from coopws.numerics.solve import solver_for;"
     "from coopws.numerics.coupled_pose import coupled_pose_system as c;"

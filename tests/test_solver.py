@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
+import types
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
@@ -264,14 +266,14 @@ def test_a_process_with_the_lane_tracker_loaded_compiles_a_first_use_without_a_h
 ):
     """Where the lane tracker is loaded (a study, a server, this test run), a first use starts no
     helper process: the kernels compile here when first needed, and the arm answers."""
-    from coopws.numerics import start
+    from coopws.numerics import first_use
 
     importlib.import_module("coopws.numerics.lanes")
     monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
     spawned = []
-    monkeypatch.setattr(start.subprocess, "Popen", lambda *args, **kwargs: spawned.append(args))
+    monkeypatch.setattr(first_use.subprocess, "Popen", lambda *args, **kwargs: spawned.append(args))
     robot = load_robot("planar2")
-    start.prepare_first_use(ik_system(robot))
+    first_use.prepare_first_use(ik_system(robot))
     assert spawned == []
     points = np.random.default_rng(7).uniform(-2.0, 2.0, (200, 2))
     result = Solver(ik_system(robot)).solve(points)
@@ -279,6 +281,38 @@ def test_a_process_with_the_lane_tracker_loaded_compiles_a_first_use_without_a_h
         ik_counts(result, robot).m, _oracle_m(robot, points, oracles.planar2)[0]
     )
     assert spawned == []
+
+
+def test_a_first_uses_helper_starts_on_the_lane_tracker_before_the_kernel_module_is_written(
+    tmp_path, monkeypatch
+):
+    """The helper process is started before this process generates the kernel module (about a
+    second of sympy it spends on the lane tracker), and told once the module is there."""
+    from coopws.numerics import first_use
+
+    monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
+    monkeypatch.setattr(first_use, "LANE_TRACKER", "a module this process has not loaded")
+    probe = tmp_path / "probe.txt"
+    monkeypatch.setattr(
+        first_use,
+        "_COMPILE_FOR_START",
+        "import os, sys; before = os.path.exists(sys.argv[1]); print('lanes', flush=True); "
+        "line = sys.stdin.readline().strip(); "
+        f"open({str(probe)!r}, 'w').write(f'{{before}} {{line}} {{os.path.exists(sys.argv[1])}}')",
+    )
+
+    def kernels_for(system):
+        deadline = time.monotonic() + 60
+        while not probe.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return types.SimpleNamespace(
+            param=types.SimpleNamespace(steps=types.SimpleNamespace(lanes=1))
+        )
+
+    monkeypatch.setattr(first_use, "kernels_for", kernels_for)
+    monkeypatch.setattr(first_use, "compile_aside", lambda *args, **kwargs: None)
+    first_use.prepare_first_use(ik_system(load_robot("planar2")))
+    assert probe.read_text() == "False written True"
 
 
 def test_make_install_compiles_the_shared_trackers_into_numbas_cache(tmp_path):

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..files import cache_dir
 from .endgame import singular_endgame
+from .first_use import prepare_first_use
 from .kernels import (
     compile_in_background,
     failed_compile,
@@ -30,7 +31,6 @@ from .kernels import (
 from .start import (
     StartSolution,
     generic_params,
-    prepare_first_use,
     start_path,
     start_solution,
 )

@@ -15,9 +15,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import select
-import subprocess
-import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -27,8 +24,8 @@ import numpy as np
 
 from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
-from .kernels import compile_aside, kernel_tier, kernels_for, kernels_ready, tiered, write_kernels
-from .tracker import TRACK_RANGE_SIG, ReturnCode, TrackerOptions, track_range
+from .kernels import kernel_tier, kernels_for, tiered
+from .tracker import ReturnCode, TrackerOptions
 from .tracking import refine, track
 
 if TYPE_CHECKING:
@@ -210,7 +207,7 @@ def monodromy_complete(
     return solutions, {"monodromy_loops": loops, "monodromy_added": added}
 
 
-def _sampled(system: PolynomialSystem) -> bool:
+def sampled(system: PolynomialSystem) -> bool:
     """The start grows from a sample within a root bound (``_solve_start``), not from a
     total-degree run."""
     return system.root_bound is not None and system.sample is not None
@@ -244,65 +241,6 @@ def _from_witness(system: PolynomialSystem, rng: np.random.Generator):
             "solutions are not distinct regular solutions"
         )
     return p_star, solutions, {"paths": 0, "witness": int(x.shape[0])}
-
-
-# the helper process of a first use (``prepare_first_use``): the lane tracker first (compiled at
-# its import unless numba's cache has it), a line on stdout when it is in the cache, then its share
-# of the kernels (``kernels.compile_aside``)
-_COMPILE_FOR_START = (
-    "import sys; from coopws.numerics import lanes; print('lanes', flush=True); "
-    "from coopws.numerics.kernels import compile_aside; "
-    "compile_aside(sys.argv[1], sys.argv[2] == 'none')"
-)
-HELPER_TIMEOUT_S = 600
-LANE_TRACKER = "coopws.numerics.lanes"
-
-
-def prepare_first_use(system: PolynomialSystem) -> None:
-    """Compile what a first use of ``system`` needs on two cores: a helper process compiles into
-    numba's cache the lane tracker (unless ``make install`` put it there), then for a total-degree
-    start the total-degree functions, then the parameter homotopy's from the last one back
-    (``kernels.compile_aside``); this process meanwhile the parameter homotopy's from the first on
-    and, for a total-degree start or a homotopy without lane steps, the scalar tracker. Then it
-    waits for the lane tracker, takes what is left of the total-degree functions from the other end
-    (loading from the cache what the helper has finished) and stops the helper. A start from a
-    witness or a sample within a root bound (``_solve_start``) runs no total-degree homotopy. Only
-    for a system whose kernels are not compiled yet (``kernels.kernels_ready``), in a process that
-    has not loaded the lane tracker: in one that has (a study, a server, a test run), the kernels
-    compile here as they are first needed."""
-    if kernels_ready(system) or LANE_TRACKER in sys.modules:
-        # sharing the kernels alone with a helper: ~1 s sooner, 5–14 s more CPU (BENCHMARKS.md)
-        return
-    # a witness or a root bound (a generic arm) spares the total-degree run; should a special
-    # arm need it, its kernels compile then
-    no_total_degree = system.witness is not None or _sampled(system)
-    path = write_kernels(system)
-    helper = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            _COMPILE_FOR_START,
-            str(path),
-            "none" if no_total_degree else "total-degree",
-        ],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    try:
-        kernels = kernels_for(system)
-        if not no_total_degree or kernels.param.steps.lanes is None:  # the scalar tracker's paths
-            track_range.compile(TRACK_RANGE_SIG)
-        # the lane tracker compiled here too would only double the helper's work
-        ready = select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]
-        if not ready or helper.stdout.readline() != "lanes\n":
-            print("coopws: the compiling helper process stopped early", file=sys.stderr)
-        compile_aside(path, no_total_degree, from_the_end=True)
-    finally:  # an interrupt, or a helper past its time: nothing of it is needed any more
-        helper.kill()
-        helper.wait()
-        helper.stdout.close()
 
 
 def start_path(system: PolynomialSystem, seed: int) -> Path:
@@ -357,7 +295,7 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
     if system.witness is None:
         p_star = random_point(rng, len(system.params))
         solutions, stats = np.empty((0, system.n), dtype=complex), {"paths": 0}
-        if _sampled(system):
+        if sampled(system):
             solutions, loop_stats = monodromy_complete(
                 system,
                 p_star,

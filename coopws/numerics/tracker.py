@@ -486,7 +486,7 @@ def _buffers(n):
 
 # the scalar tracker's entry points compile at their first call (their signatures: the arguments
 # ``tracking`` passes), or in a first use of a system with a total-degree start
-# (``start.prepare_first_use``):
+# (``first_use.prepare_first_use``):
 # most runs need only the lanes
 TRACK_RANGE_SIG = types.void(
     *_HOMOTOPY,

@@ -2,7 +2,7 @@
 homotopy has lane steps, the scalar one (coopws.numerics.tracker) otherwise; the same results either
 way, on the threads of ``coopws.numerics.threads``. The lane tracker is imported at its first use,
 not here: with an empty numba cache its compilation is the largest piece of a first use, and the
-helper process of ``start.prepare_first_use`` does it while this one compiles the new system's
+helper process of ``first_use.prepare_first_use`` does it while this one compiles the new system's
 kernels."""
 
 from __future__ import annotations
