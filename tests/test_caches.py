@@ -6,6 +6,7 @@ import subprocess
 import sys
 import threading
 import time
+import types
 from pathlib import Path
 
 import numpy as np
@@ -252,14 +253,13 @@ def _held(lock: Path):
     return handle
 
 
-@pytest.mark.parametrize("peers", [0, 1])
 def test_a_process_waiting_for_another_one_compiling_a_structure_compiles_from_the_other_end(
-    tmp_path, monkeypatch, peers
+    tmp_path, monkeypatch
 ):
     """While another process holds a structure's compile lock, ``kernels_for`` compiles the
-    parameter homotopy's functions from the last one back (loading what the other has finished)
-    instead of idling, then waits and loads; not where another waiting process already does
-    (``peers``); with the lock free it takes no such share."""
+    parameter homotopy's functions from the last one back (the claims leave it those the other
+    has not reached) instead of idling, then waits and loads; with the lock free it takes no such
+    share."""
     monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
     monkeypatch.setattr(kernels, "_LOADED", {})
     shares = []
@@ -271,20 +271,68 @@ def test_a_process_waiting_for_another_one_compiling_a_structure_compiles_from_t
     system = ik_system(load_robot("planar2"))
     path = kernels.kernel_path(system)
     path.parent.mkdir(parents=True)
-    holders = [_held(path.with_suffix(".lock"))]
-    holders += [_held(path.with_suffix(".peer.lock")) for _ in range(peers)]
+    holder = _held(path.with_suffix(".lock"))
     waiting = threading.Thread(target=kernels_for, args=(system,))
     waiting.start()
-    deadline = time.monotonic() + (30 if not peers else 3)
+    deadline = time.monotonic() + 30
     while not shares and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert waiting.is_alive()  # its share done (or left to the peer), it waits for the lock
-    for handle in holders:
-        handle.close()
+    assert waiting.is_alive()  # its share done, it waits for the lock
+    holder.close()
     waiting.join(120)
-    expected = [] if peers else [(path, True)]
-    assert shares == expected and kernels.kernels_ready(system)
+    assert shares == [(path, True)] and kernels.kernels_ready(system)
     monkeypatch.setattr(kernels, "_LOADED", {})
     path.with_suffix(".ready").unlink()
     kernels_for(system)
-    assert shares == expected
+    assert shares == [(path, True)]
+
+
+def _fake_kernel_module(tmp_path, compiled):
+    """A kernel module's stand-in: ``param_endpoint`` calls ``param_factor``; compiling a function
+    records its name in ``compiled``."""
+    source = "def param_factor(B): pass\ndef param_endpoint(B): param_factor(B)\n"
+    source += "def param_velocity(B): pass\n"
+    namespace = {}
+    exec(source, namespace)
+
+    class Dispatcher:
+        def __init__(self, name):
+            self.py_func, self.name = namespace[name], name
+
+        def compile(self, signature):
+            compiled.append(self.name)
+
+    names = ["param_factor", "param_endpoint", "param_velocity"]
+    module = types.SimpleNamespace(
+        __file__=str(tmp_path / "k_fake.py"), SIGNATURES=dict.fromkeys(names, "sig")
+    )
+    for name in names:
+        setattr(module, name, Dispatcher(name))
+    return module
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_a_function_another_process_is_compiling_is_left_to_it_and_its_callers_wait_for_it(
+    tmp_path, reverse
+):
+    """Two processes sharing a structure's compile (a first use and its helper, a waiter from the
+    other end) never compile one function twice: a function whose claim is held elsewhere is
+    skipped, as is a caller of it (numba would compile the callee with it); both are loaded once the
+    claim is free, the callee first."""
+    compiled = []
+    module = _fake_kernel_module(tmp_path, compiled)
+    holder = _held(tmp_path / "k_fake.param_factor.lock")
+    compiling = threading.Thread(
+        target=kernels._compile, args=(module, "param_", reverse), daemon=True
+    )
+    try:
+        compiling.start()
+        deadline = time.monotonic() + 10
+        while not compiled and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.2)
+        assert compiling.is_alive() and compiled == ["param_velocity"]
+    finally:
+        holder.close()
+    compiling.join(10)
+    assert compiled == ["param_velocity", "param_factor", "param_endpoint"]

@@ -359,9 +359,10 @@ def _homotopy_source(parts: Parts, prefix: str, pairs: int) -> list[str]:
         # the lanes replace the scalar steps: those are compiled at their first use, if any (a
         # comparison with the lanes)
         functions = [(None, newton[1]), (None, chord), (None, endpoint)]
-        functions += _steps_source(parts, prefix, u, lanes) + [
-            _unrolled_endpoint(parts, prefix, pairs, u, lanes)
-        ]
+        # the factorisation, then the longest compile: a helper sharing the compile from the
+        # other end (``kernels._compile``) takes the shorter ones
+        factor, *steps = _steps_source(parts, prefix, u, lanes)
+        functions += [factor, _unrolled_endpoint(parts, prefix, pairs, u, lanes), *steps]
     else:
         functions = _dense_source(parts, prefix, full, zeros)
     out = []

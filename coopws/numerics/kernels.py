@@ -1,8 +1,8 @@
 """The generated kernels on disk and in memory: one module per structure under the cache directory,
 written once (atomically), imported, and compiled by numba for the signatures it lists
 (``SIGNATURES``: the parameter homotopy's at load, the rest at their first use or in the helper
-process of a first use, ``start.prepare_first_use``); numba's ``cache=True`` keeps the machine code
-beside the module, so a second run, or another arm of the same structure, compiles nothing.
+process of a first use, ``first_use.prepare_first_use``); numba's ``cache=True`` keeps the machine
+code beside the module, so a second run, or another arm of the same structure, compiles nothing.
 ``kernels_for`` binds a structure's compiled steps to one system's coefficients.
 
 Two tiers where a system has a shared form (``PolynomialSystem.shared``: an arm's equations with
@@ -109,15 +109,37 @@ def _import_kernels(path: Path):
 
 def _compile(module, prefix: str, reverse: bool = False) -> None:
     """Compile (or load from numba's cache) the module's ``prefix`` functions for their signatures,
-    in the module's order or the reverse."""
+    in the module's order or the reverse, each after the module's functions it calls. A function
+    another process is compiling (its claim, a lock beside the module, is held) is left to it and
+    loaded once the rest is done and its claim is free: two processes sharing a structure's
+    compile never compile one function twice."""
     names = [name for name in module.SIGNATURES if name.startswith(prefix)]
-    for name in reversed(names) if reverse else names:
-        getattr(module, name).compile(module.SIGNATURES[name])
+    done: set[str] = set()
+
+    def attempt(name: str, wait: bool) -> bool:
+        # numba would compile a callee not loaded yet as part of its caller, claimed or not
+        callees = set(getattr(module, name).py_func.__code__.co_names) & set(names)
+        if not all(callee in done or attempt(callee, wait) for callee in callees):
+            return False
+        with exclusive(Path(module.__file__).with_suffix(f".{name}.lock"), wait=wait) as mine:
+            if mine:
+                getattr(module, name).compile(module.SIGNATURES[name])
+                done.add(name)
+            return mine
+
+    left = [
+        name
+        for name in (names[::-1] if reverse else names)
+        if name not in done and not attempt(name, wait=False)
+    ]
+    for name in left:
+        if name not in done:
+            attempt(name, wait=True)
 
 
 def compile_aside(path: Path, no_total_degree: bool, from_the_end: bool = False) -> None:
-    """The helper's share of a first use (``start.prepare_first_use``), compiled into numba's cache:
-    for a total-degree start the total-degree functions of the module at ``path``, then (for
+    """The helper's share of a first use (``first_use.prepare_first_use``), compiled into numba's
+    cache: for a total-degree start the total-degree functions of the module at ``path``, then (for
     either start) the parameter homotopy's from the last one back, while the first process compiles
     those from the first on. ``from_the_end``: the first process's turn once its own are done, the
     total-degree functions from the other end (each process loads from the cache what the other has
@@ -248,11 +270,9 @@ def kernels_for(system: PolynomialSystem) -> Kernels:
     if key not in _LOADED:
         lock = path.with_suffix(".lock")
         if not kernels_ready(system) and held_elsewhere(lock):
-            # another process is compiling them: one waiting process takes them from the other
-            # end rather than idle (more would compile the same functions twice)
-            with exclusive(path.with_suffix(".peer.lock"), wait=False) as peer:
-                if peer:
-                    compile_aside(write_kernels(system), no_total_degree=True)
+            # another process is compiling them: take those it has not reached from the other end
+            # rather than idle
+            compile_aside(write_kernels(system), no_total_degree=True)
         with exclusive(lock):  # another process compiling it: wait, then load
             module = _import_kernels(write_kernels(system))
             _compile(module, "param_")
