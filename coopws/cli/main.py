@@ -383,5 +383,21 @@ def main(argv=None) -> int:
     return 0
 
 
+# verbs that leave no thread, server or worker behind once main() returns
+_NOTHING_LEFT_RUNNING = {"solve", "robots"}
+
+
+def run() -> None:
+    """The ``coopws`` command: ``main()``, then for a quick verb an exit without the interpreter's
+    teardown, which frees a first use's compiled kernels one object at a time (~1 s of a 13 s first
+    use, BENCHMARKS.md); every output is written and closed by then."""
+    status = main()
+    if sys.argv[1:2] and sys.argv[1] in _NOTHING_LEFT_RUNNING:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
