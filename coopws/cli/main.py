@@ -393,8 +393,11 @@ def run() -> None:
     use, BENCHMARKS.md); every output is written and closed by then."""
     status = main()
     if sys.argv[1:2] and sys.argv[1] in _NOTHING_LEFT_RUNNING:
-        sys.stdout.flush()
-        sys.stderr.flush()
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except BrokenPipeError:  # a reader that stopped early (`| head`) wants no more
+            pass
         os._exit(status)
     sys.exit(status)
 
