@@ -24,8 +24,9 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test,arms]'
-	@# the trackers every arm shares, compiled once here rather than in a first solve
-	$(BIN)/python -c 'from coopws.numerics.tracking import compile_trackers; compile_trackers()'
+	@# the trackers every arm shares and the position arms' shared kernels, compiled once here
+	@# rather than in a first solve
+	$(BIN)/python -c 'from coopws.numerics.first_use import compile_at_install; compile_at_install()'
 	touch $(STAMP)
 
 install: $(STAMP)  ## create .venv and install coopws with its test tools

@@ -121,10 +121,11 @@ def _first_use_arms(kind: str, rng) -> tuple[list[str], list[float]]:
 def first_use_figures(figures: dict) -> None:
     """Wall time of `coopws solve` on a new arm (process start, imports, system, kernels, start
     solve, the answer): with another arm of its structure already in the cache, after `make install`
-    (numba's cache holds only the shared trackers: ``tracking.compile_trackers``), and with every
-    cache empty (coopws's and numba's: the trackers compile too)."""
+    (the shared trackers and the position arms' shared kernels compiled:
+    ``first_use.compile_at_install``), and with every cache empty (coopws's and numba's: the
+    trackers compile too)."""
     coopws = str(Path(sys.executable).with_name("coopws"))
-    warm_trackers = "from coopws.numerics.tracking import compile_trackers; compile_trackers()"
+    installed = "from coopws.numerics.first_use import compile_at_install; compile_at_install()"
     for kind in ("3R", "2R"):
         texts, point = _first_use_arms(kind, np.random.default_rng(7))
         with tempfile.TemporaryDirectory() as tmp:
@@ -132,7 +133,7 @@ def first_use_figures(figures: dict) -> None:
             for file, text in zip(files, texts):
                 file.write_text(text)
             solve = [coopws, "solve", "--json", "--", str(files[1]), *map(str, point)]
-            for label in ("structure_cached", "trackers_cached", "empty_cache"):
+            for label in ("structure_cached", "after_make_install", "empty_cache"):
                 cache = Path(tmp) / label
                 env = {**os.environ, "COOPWS_CACHE": str(cache)}
                 if label == "structure_cached":  # another arm of the same structure first
@@ -141,8 +142,8 @@ def first_use_figures(figures: dict) -> None:
                     _both_tiers_compiled(cache, files[0])
                 else:
                     env["NUMBA_CACHE_DIR"] = str(cache / "numba")
-                if label == "trackers_cached":
-                    subprocess.run([sys.executable, "-c", warm_trackers], env=env, check=True)
+                if label == "after_make_install":
+                    subprocess.run([sys.executable, "-c", installed], env=env, check=True)
                 began = time.perf_counter()
                 subprocess.run(solve, env=env, check=True, capture_output=True)
                 figures[f"first_use_{kind}_{label}_s"] = time.perf_counter() - began

@@ -315,11 +315,36 @@ def test_a_first_uses_helper_starts_on_the_lane_tracker_before_the_kernel_module
     assert probe.read_text() == "False written True"
 
 
-def test_make_install_compiles_the_shared_trackers_into_numbas_cache(tmp_path):
-    """``make install`` runs ``compile_trackers``; after it, a new process finds the lane tracker
-    and the scalar tracker in numba's cache and compiles neither."""
+def test_make_install_compiles_the_trackers_and_the_kernels_any_position_arm_shares(monkeypatch):
+    """``make install`` runs ``compile_at_install``: the trackers (below) and the shared kernels of
+    exactly the structures a random 3-joint arm's and a random planar 2-joint arm's shared forms
+    have, so that either answers its first use at once."""
+    from coopws.numerics import first_use
+    from coopws.numerics.structure import split
+
+    from .support import planar_toml, random_limits
+
     makefile = (Path(__file__).parent.parent / "Makefile").read_text()
-    assert "compile_trackers()" in makefile.split("install: $(STAMP)")[0]
+    assert "compile_at_install()" in makefile.split("install: $(STAMP)")[0]
+    compiled = []
+    monkeypatch.setattr(first_use, "compile_trackers", lambda: compiled.append("trackers"))
+    monkeypatch.setattr(first_use, "kernels_for", lambda system: compiled.append(system))
+    first_use.compile_at_install()
+    rng = np.random.default_rng(31)
+    planar = {"links": [(float(rng.uniform(0.3, 1.2)), 0.0, *random_limits(rng)) for _ in "ab"]}
+    arms = [
+        parse_robot(arm_toml(random_arm(rng), "install-3r"), "install-3r.toml"),
+        parse_robot(planar_toml(planar, "install-2r"), "install-2r.toml"),
+    ]
+    assert compiled[0] == "trackers"
+    assert [split(system).structure.digest for system in compiled[1:]] == [
+        split(ik_system(arm).shared()).structure.digest for arm in arms
+    ]
+
+
+def test_make_install_compiles_the_shared_trackers_into_numbas_cache(tmp_path):
+    """After ``compile_trackers`` (``make install``), a new process finds the lane tracker and the
+    scalar tracker in numba's cache and compiles neither."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     run = partial(subprocess.run, env=env, capture_output=True, text=True, check=True)
     run([sys.executable, "-c", "from coopws.numerics import tracking; tracking.compile_trackers()"])

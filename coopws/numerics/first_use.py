@@ -8,9 +8,12 @@ import subprocess
 import sys
 from typing import TYPE_CHECKING
 
+from ..model.robot_files import load_robot
 from .kernels import compile_aside, kernel_path, kernels_for, kernels_ready, write_kernels
 from .start import sampled
+from .systems import ik_system
 from .tracker import TRACK_RANGE_SIG, track_range
+from .tracking import compile_trackers
 
 if TYPE_CHECKING:
     from .systems import PolynomialSystem
@@ -80,3 +83,18 @@ def prepare_first_use(system: PolynomialSystem) -> None:
         helper.wait()
         helper.stdin.close()
         helper.stdout.close()
+
+
+# one arm of each kind whose shared kernels serve every arm of the kind (``systems.ik_system``):
+# every 3-joint spatial arm, every planar 2-joint arm
+SHARED_POSITION_ARMS = ("puma3", "planar2")
+
+
+def compile_at_install() -> None:
+    """What ``make install`` compiles once so that a first solve need not: the trackers every
+    system shares and the position arms' shared kernels, with which any 3-joint or planar 2-joint
+    arm's first use answers at once (its own kernels then compile in the background). Into numba's
+    cache and the kernel cache (``$COOPWS_CACHE``)."""
+    compile_trackers()
+    for name in SHARED_POSITION_ARMS:
+        kernels_for(ik_system(load_robot(name), shared=True))
