@@ -1,6 +1,10 @@
 """Bad input on the command line: one line naming the field and the value, exit status 2, nothing
 written (the working directory is unchanged) and no traceback."""
 
+import os
+import subprocess
+import sys
+
 import pytest
 
 from coopws.cli.main import main
@@ -444,3 +448,34 @@ def test_site_refuses_two_datasets_of_one_study(two_datasets_of_one_study, tmp_p
         and str(second) in err
     )
     assert not (tmp_path / "site").exists()
+
+
+def _coopws_robots(stdout):
+    """``coopws robots`` through the console script's ``run()``, stdout block-buffered as in a
+    shell."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    command = [
+        sys.executable,
+        "-c",
+        "import sys; sys.argv[1:] = ['robots']; from coopws.cli.main import run; run()",
+    ]
+    return subprocess.run(command, stdout=stdout, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def test_a_reader_that_stops_early_is_no_error():
+    """``coopws robots | head -1``: a closed pipe at the last flush ends the command quietly."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        done = _coopws_robots(write)
+    finally:
+        os.close(write)
+    assert (done.returncode, done.stderr) == (0, "")
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_output_that_cannot_be_written_is_one_line_and_exit_1():
+    with open("/dev/full", "w") as full:
+        done = _coopws_robots(full)
+    assert done.returncode == 1
+    assert done.stderr == "coopws: error: writing the output: No space left on device\n"

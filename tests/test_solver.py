@@ -315,6 +315,34 @@ def test_a_first_uses_helper_starts_on_the_lane_tracker_before_the_kernel_module
     assert probe.read_text() == "False written True"
 
 
+def test_a_helper_that_stops_early_is_reported_and_the_first_use_goes_on(
+    tmp_path, monkeypatch, capsys
+):
+    """A helper that exits before it is told the module is written (the line to it meets a closed
+    pipe, now and when its stdin is closed): one line on stderr, and this process compiles on."""
+    from coopws.numerics import first_use
+
+    monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
+    monkeypatch.setattr(first_use, "LANE_TRACKER", "a module this process has not loaded")
+    monkeypatch.setattr(first_use, "_COMPILE_FOR_START", "import sys; sys.exit(3)")
+    monkeypatch.setattr(first_use, "write_kernels", lambda system: time.sleep(1.0))
+    compiled = []
+    monkeypatch.setattr(
+        first_use,
+        "kernels_for",
+        lambda system: (
+            compiled.append(system)
+            or types.SimpleNamespace(
+                param=types.SimpleNamespace(steps=types.SimpleNamespace(lanes=1))
+            )
+        ),
+    )
+    monkeypatch.setattr(first_use, "compile_aside", lambda *args, **kwargs: None)
+    first_use.prepare_first_use(ik_system(load_robot("planar2")))
+    assert len(compiled) == 1
+    assert capsys.readouterr().err == "coopws: the compiling helper process stopped early\n"
+
+
 def test_make_install_compiles_the_trackers_and_the_kernels_any_position_arm_shares(monkeypatch):
     """``make install`` runs ``compile_at_install``: the trackers (below) and the shared kernels of
     exactly the structures a random 3-joint arm's and a random planar 2-joint arm's shared forms

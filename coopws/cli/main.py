@@ -395,9 +395,12 @@ def run() -> None:
     if sys.argv[1:2] and sys.argv[1] in _NOTHING_LEFT_RUNNING:
         try:
             sys.stdout.flush()
-            sys.stderr.flush()
         except BrokenPipeError:  # a reader that stopped early (`| head`) wants no more
             pass
+        except OSError as exc:  # a full disk, say: the output is incomplete
+            print(f"coopws: error: writing the output: {exc.strerror}", file=sys.stderr)
+            status = 1
+        sys.stderr.flush()
         os._exit(status)
     sys.exit(status)
 

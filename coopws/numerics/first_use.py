@@ -81,7 +81,10 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     finally:  # an interrupt, or a helper past its time: nothing of it is needed any more
         helper.kill()
         helper.wait()
-        helper.stdin.close()
+        try:
+            helper.stdin.close()
+        except BrokenPipeError:  # the line a helper that stopped early never read
+            pass
         helper.stdout.close()
 
 
