@@ -357,6 +357,13 @@ def test_make_install_compiles_the_trackers_and_the_kernels_any_position_arm_sha
     compiled = []
     monkeypatch.setattr(first_use, "compile_trackers", lambda: compiled.append("trackers"))
     monkeypatch.setattr(first_use, "kernels_for", lambda system: compiled.append(system))
+    status = [0]
+
+    def beside(command):  # the kernels' process, run here so that the stand-ins see its calls
+        exec(command[-1])
+        return types.SimpleNamespace(wait=lambda: status[0])
+
+    monkeypatch.setattr(first_use.subprocess, "Popen", beside)
     first_use.compile_at_install()
     rng = np.random.default_rng(31)
     planar = {"links": [(float(rng.uniform(0.3, 1.2)), 0.0, *random_limits(rng)) for _ in "ab"]}
@@ -364,10 +371,13 @@ def test_make_install_compiles_the_trackers_and_the_kernels_any_position_arm_sha
         parse_robot(arm_toml(random_arm(rng), "install-3r"), "install-3r.toml"),
         parse_robot(planar_toml(planar, "install-2r"), "install-2r.toml"),
     ]
-    assert compiled[0] == "trackers"
-    assert [split(system).structure.digest for system in compiled[1:]] == [
+    assert compiled[-1] == "trackers"
+    assert [split(system).structure.digest for system in compiled[:-1]] == [
         split(ik_system(arm).shared()).structure.digest for arm in arms
     ]
+    status[0] = 1  # a failed compile fails the install
+    with pytest.raises(RuntimeError, match="shared kernels failed"):
+        first_use.compile_at_install()
 
 
 def test_make_install_compiles_the_shared_trackers_into_numbas_cache(tmp_path):

@@ -95,9 +95,26 @@ SHARED_POSITION_ARMS = ("puma3", "planar2")
 
 def compile_at_install() -> None:
     """What ``make install`` compiles once so that a first solve need not: the trackers every
-    system shares and the position arms' shared kernels, with which any 3-joint or planar 2-joint
-    arm's first use answers at once (its own kernels then compile in the background). Into numba's
-    cache and the kernel cache (``$COOPWS_CACHE``)."""
-    compile_trackers()
+    system shares (here) and, in a process beside this one, the position arms' shared kernels
+    (``compile_shared_position_kernels``). Into numba's cache and the kernel cache
+    (``$COOPWS_CACHE``)."""
+    beside = subprocess.Popen([sys.executable, "-c", _COMPILE_SHARED_POSITION_KERNELS])
+    try:
+        compile_trackers()
+    finally:
+        status = beside.wait()
+    if status != 0:
+        raise RuntimeError(f"compiling the position arms' shared kernels failed (exit {status})")
+
+
+_COMPILE_SHARED_POSITION_KERNELS = (
+    "from coopws.numerics.first_use import compile_shared_position_kernels; "
+    "compile_shared_position_kernels()"
+)
+
+
+def compile_shared_position_kernels() -> None:
+    """The shared kernels with which any 3-joint or planar 2-joint arm's first use answers at once
+    (its own kernels then compile in the background)."""
     for name in SHARED_POSITION_ARMS:
         kernels_for(ik_system(load_robot(name), shared=True))
