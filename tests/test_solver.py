@@ -283,6 +283,11 @@ def test_a_process_with_the_lane_tracker_loaded_compiles_a_first_use_without_a_h
     assert spawned == []
 
 
+def _lane_kernels_stub():
+    """What ``prepare_first_use`` reads of ``kernels_for``'s answer: a homotopy with lane steps."""
+    return types.SimpleNamespace(param=types.SimpleNamespace(steps=types.SimpleNamespace(lanes=1)))
+
+
 def test_a_first_uses_helper_starts_on_the_lane_tracker_before_the_kernel_module_is_written(
     tmp_path, monkeypatch
 ):
@@ -305,9 +310,7 @@ def test_a_first_uses_helper_starts_on_the_lane_tracker_before_the_kernel_module
         deadline = time.monotonic() + 60
         while not probe.exists() and time.monotonic() < deadline:
             time.sleep(0.05)
-        return types.SimpleNamespace(
-            param=types.SimpleNamespace(steps=types.SimpleNamespace(lanes=1))
-        )
+        return _lane_kernels_stub()
 
     monkeypatch.setattr(first_use, "kernels_for", kernels_for)
     monkeypatch.setattr(first_use, "compile_aside", lambda *args, **kwargs: None)
@@ -330,12 +333,7 @@ def test_a_helper_that_stops_early_is_reported_and_the_first_use_goes_on(
     monkeypatch.setattr(
         first_use,
         "kernels_for",
-        lambda system: (
-            compiled.append(system)
-            or types.SimpleNamespace(
-                param=types.SimpleNamespace(steps=types.SimpleNamespace(lanes=1))
-            )
-        ),
+        lambda system: compiled.append(system) or _lane_kernels_stub(),
     )
     monkeypatch.setattr(first_use, "compile_aside", lambda *args, **kwargs: None)
     first_use.prepare_first_use(ik_system(load_robot("planar2")))

@@ -50,12 +50,13 @@ def prepare_first_use(system: PolynomialSystem) -> None:
     # a witness or a root bound (a generic arm) spares the total-degree run; should a special
     # arm need it, its kernels compile then
     no_total_degree = system.witness is not None or sampled(system)
+    path = kernel_path(system)
     helper = subprocess.Popen(
         [
             sys.executable,
             "-c",
             _COMPILE_FOR_START,
-            str(kernel_path(system)),
+            str(path),
             "none" if no_total_degree else "total-degree",
         ],
         stdin=subprocess.PIPE,
@@ -77,7 +78,7 @@ def prepare_first_use(system: PolynomialSystem) -> None:
         ready = select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]
         if not ready or helper.stdout.readline() != "lanes\n":
             print("coopws: the compiling helper process stopped early", file=sys.stderr)
-        compile_aside(kernel_path(system), no_total_degree, from_the_end=True)
+        compile_aside(path, no_total_degree, from_the_end=True)
     finally:  # an interrupt, or a helper past its time: nothing of it is needed any more
         helper.kill()
         helper.wait()
@@ -91,6 +92,10 @@ def prepare_first_use(system: PolynomialSystem) -> None:
 # one arm of each kind whose shared kernels serve every arm of the kind (``systems.ik_system``):
 # every 3-joint spatial arm, every planar 2-joint arm
 SHARED_POSITION_ARMS = ("puma3", "planar2")
+_COMPILE_SHARED_POSITION_KERNELS = (
+    "from coopws.numerics.first_use import compile_shared_position_kernels; "
+    "compile_shared_position_kernels()"
+)
 
 
 def compile_at_install() -> None:
@@ -105,12 +110,6 @@ def compile_at_install() -> None:
         status = beside.wait()
     if status != 0:
         raise RuntimeError(f"compiling the position arms' shared kernels failed (exit {status})")
-
-
-_COMPILE_SHARED_POSITION_KERNELS = (
-    "from coopws.numerics.first_use import compile_shared_position_kernels; "
-    "compile_shared_position_kernels()"
-)
 
 
 def compile_shared_position_kernels() -> None:
