@@ -5,16 +5,22 @@ arms, and a published arm with 16 real solutions (``tests/oracle_pose.py``)."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+import sympy as sp
 from scipy.spatial.transform import Rotation
 
 from coopws import api
 from coopws.model.robot_files import load_robot, parse_robot
+from coopws.numerics import start
+from coopws.numerics.coupled_pose import coupled_pose_system
 from coopws.numerics.kernels import kernel_path, kernel_tier, tiered
+from coopws.numerics.pose_systems import QUATERNION_PARAMS
 from coopws.numerics.solve import Solver
+from coopws.numerics.systems import align_even_params
 from coopws.numerics.tracker import TrackerOptions
 from coopws.study.pose_config import parse_pose_study
 
@@ -123,28 +129,34 @@ def same_endpoint_sets(a, b) -> bool:
     return True
 
 
-def test_pose_paths_start_with_a_smaller_first_step_to_the_same_endpoints():
-    rng = np.random.default_rng(17)
+def ur5_and_a_general_6r(seed: int, count: int) -> list:
+    """(system of the suite's tier, FK poses of in-limit configurations) of the ur5-pose arm and of
+    a random general 6R."""
+    rng = np.random.default_rng(seed)
     arm = random_arm(rng, joints=6)
     rows, tool = oracle_arm(arm)
-    q = oracle.random_in_limit_configurations(rows, 200, rng)
+    q = oracle.random_in_limit_configurations(rows, count, rng)
     general = (
-        parse_robot(arm_toml(arm, "general6r-step"), "general6r-step.toml"),
+        parse_robot(arm_toml(arm, f"general6r-{seed}"), f"general6r-{seed}.toml"),
         pose_rows(oracle.dh_fk(rows, q, "modified", tool)),
     )
     ur5 = oracle.load_arm(oracle.BUILTIN_ROBOTS / "ur5-pose.toml")
-    q = oracle.random_in_limit_configurations(ur5[0], 200, rng)
-    for robot, poses in (
-        (load_robot("ur5-pose"), pose_rows(oracle.dh_fk(ur5[0], q, *ur5[1:]))),
-        general,
-    ):
-        system = tiered(api.pose_system(robot), kernel_tier())[0]
+    q = oracle.random_in_limit_configurations(ur5[0], count, rng)
+    ur5_poses = pose_rows(oracle.dh_fk(ur5[0], q, *ur5[1:]))
+    return [
+        (tiered(api.pose_system(robot), kernel_tier())[0], poses)
+        for robot, poses in ((load_robot("ur5-pose"), ur5_poses), general)
+    ]
+
+
+def test_pose_paths_start_with_a_smaller_first_step_to_the_same_endpoints():
+    for system, poses in ur5_and_a_general_6r(17, 200):
         chosen = Solver(system)
         first = chosen.solve(poses)
         position_step = Solver(system, options=TrackerOptions(), start=chosen.start).solve(poses)
         assert chosen.options.initial_step < TrackerOptions().initial_step
-        assert first.steps.mean() < 0.97 * position_step.steps.mean(), robot.name
-        assert same_endpoint_sets(first, position_step), robot.name
+        assert first.steps.mean() < 0.97 * position_step.steps.mean(), system.name
+        assert same_endpoint_sets(first, position_step), system.name
     study = {
         "kind": "pose-failure",
         "name": "step",
@@ -158,6 +170,87 @@ def test_pose_paths_start_with_a_smaller_first_step_to_the_same_endpoints():
     }
     recorded = parse_pose_study(study, "step.toml").content()["numerics"]["tracker"]
     assert recorded["initial_step"] == chosen.options.initial_step
+
+
+def test_a_quaternion_and_its_negative_take_one_path_the_nearer_sign():
+    for system, poses in ur5_and_a_general_6r(23, 150):
+        solver = Solver(system)
+        negated = poses.copy()
+        negated[:, 3:] *= -1.0
+        given, opposite = solver.solve(poses), solver.solve(negated)
+        assert np.array_equal(given.x, opposite.x) and np.array_equal(given.steps, opposite.steps)
+        unaligned = Solver(replace(system, even_params=()), start=solver.start).solve(poses)
+        assert given.steps.mean() < 0.95 * unaligned.steps.mean(), system.name
+        assert same_endpoint_sets(given, unaligned), system.name
+
+
+def test_the_sign_alignment_turns_only_the_farther_rows():
+    start = np.array([9.0, 9.0, 9.0, 0.6 + 0.3j, 0.8j, 0.0, 0.0])
+    rows = np.array(
+        [[1, 2, 3, 1, 0, 0, 0], [1, 2, 3, -1, 0, 0, 0], [1, 2, 3, 0, -1, 0, 0]], complex
+    )
+    aligned = align_even_params(start, rows, QUATERNION_PARAMS)
+    assert np.array_equal(aligned[:, :3], rows[:, :3])
+    assert np.array_equal(aligned[:, 3:], [[1, 0, 0, 0], [1, 0, 0, 0], [0, -1, 0, 0]])
+    assert align_even_params(start, rows, ()) is rows
+
+
+@pytest.mark.parametrize("coupled", [False, True])
+def test_pose_equations_are_even_in_the_quaternion(coupled):
+    """The premise of ``even_params``: q and −q give the same equations (sympy's own evaluation)."""
+    ur5 = api.load_robot("ur5-pose")
+    system = (
+        coupled_pose_system(ur5, "3", api.load_robot("irb120-pose"), 180.0, 90.0)
+        if coupled
+        else api.pose_system(ur5)
+    )
+    rng = np.random.default_rng(5)
+    symbols = system.unknowns + system.params + tuple(sp.Symbol(k) for k, _ in system.coefficients)
+    evaluate = sp.lambdify(symbols, list(system.equations), "numpy")
+    x = rng.standard_normal(system.n) + 1j * rng.standard_normal(system.n)
+    p = rng.standard_normal(len(system.params)) + 1j * rng.standard_normal(len(system.params))
+    k = [v for _, v in system.coefficients]
+    flipped = p.copy()
+    flipped[list(system.even_params)] *= -1.0
+    value, value_flipped = np.array(evaluate(*x, *p, *k)), np.array(evaluate(*x, *flipped, *k))
+    assert np.abs(value).max() > 1e-3
+    np.testing.assert_allclose(value_flipped, value, rtol=1e-12, atol=1e-12)
+    assert system.even_params == QUATERNION_PARAMS
+    assert [str(system.params[i]) for i in system.even_params] == ["qw", "qx", "qy", "qz"]
+
+
+def test_a_pose_arms_probe_poses_are_the_tool_frames_of_uniform_angles():
+    """The start's probe targets: the oracle's FK of the angles the probe draws first from its
+    generator (uniform in [−π, π)), unit quaternions scalar first, either sign."""
+    rows, convention, tool = oracle.load_arm(oracle.BUILTIN_ROBOTS / "puma560-pose.toml")
+    probes = api.pose_system(load_robot("puma560-pose")).probe(np.random.default_rng(3), 40)
+    theta = np.random.default_rng(3).uniform(-np.pi, np.pi, (40, 6))
+    expected = pose_rows(oracle.dh_fk(rows, theta, convention, tool))
+    assert probes.shape == (40, 7) and np.isrealobj(probes)
+    np.testing.assert_allclose(probes[:, :3], expected[:, :3], atol=1e-12)
+    sign = np.sign(np.sum(probes[:, 3:] * expected[:, 3:], axis=1))[:, None]
+    np.testing.assert_allclose(probes[:, 3:], sign * expected[:, 3:], atol=1e-12)
+
+
+def test_the_start_keeps_the_witness_point_of_the_fewest_steps(monkeypatch):
+    rng = np.random.default_rng(100)
+    arm = random_arm(rng, joints=6)
+    rows, tool = oracle_arm(arm)
+    robot = parse_robot(arm_toml(arm, "general6r-start"), "general6r-start.toml")
+    system = tiered(api.pose_system(robot), kernel_tier())[0]
+    poses = pose_rows(
+        oracle.dh_fk(rows, oracle.random_in_limit_configurations(rows, 300, rng), "modified", tool)
+    )
+    chosen = start.start_solution(system, use_cache=False)
+    costs = chosen.stats["start_candidate_costs"]
+    assert len(costs) == start.START_CANDIDATES and chosen.count == 16
+    monkeypatch.setattr(start, "START_CANDIDATES", 1)
+    first = start.start_solution(system, use_cache=False)
+    assert first.stats["start_candidate_costs"] == costs[:1] and first.count == 16
+    assert not np.array_equal(chosen.p_star, first.p_star)  # this arm's first point is not its best
+    best, plain = (Solver(system, start=s).solve(poses) for s in (chosen, first))
+    assert best.steps.mean() < 0.85 * plain.steps.mean()
+    assert same_endpoint_sets(best, plain)
 
 
 def test_the_16_solution_arm_gives_16():

@@ -91,6 +91,18 @@ def pose_witness(chain: tuple[np.ndarray, ...], rng: np.random.Generator):
     return pose_row(frame, rng), np.column_stack([c, s]).ravel()
 
 
+def pose_probe(chain: tuple[np.ndarray, ...], rng: np.random.Generator, count: int) -> np.ndarray:
+    """(count, 7) real poses the arm reaches: the tool frames of uniform joint angles (no limits),
+    each with its unit quaternion (scalar first)."""
+    from scipy.spatial.transform import Rotation  # scipy's import is a tenth of a first use
+
+    theta = rng.uniform(-np.pi, np.pi, (count, 6))
+    cs = np.stack([np.cos(theta), np.sin(theta)], axis=-1).reshape(count, 12)
+    frames = tool_frames(chain, cs).real
+    xyzw = Rotation.from_matrix(frames[:, :, :3]).as_quat()
+    return np.column_stack([frames[:, :, 3], xyzw[:, 3], xyzw[:, :3]])
+
+
 def pose_row(frame: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """(7,) complex: the position and a quaternion of a complex frame [R | p] (3 or 4 rows), the
     quaternion at a random complex scale."""

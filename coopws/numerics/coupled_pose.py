@@ -23,6 +23,7 @@ from .kernels import kernel_tier, kernels_for, tiered
 from .pose_systems import (
     POSE_INITIAL_STEP,
     QUATERNION,
+    QUATERNION_PARAMS,
     _check_pose_arm,
     _frame_residuals,
     _matmul,
@@ -197,4 +198,5 @@ def coupled_pose_system(
         partial(reaches_both, robot1, segment, robot2, roll_deg, yaw2_deg),
         factors,
         initial_step=POSE_INITIAL_STEP,
+        even_params=QUATERNION_PARAMS,
     )

@@ -13,13 +13,14 @@ import sympy as sp
 
 from ..errors import InputError
 from ..model.robots import Robot
-from .chains import pose_witness, reaches_target
+from .chains import pose_probe, pose_witness, reaches_target
 from .systems import PolynomialSystem, _cs_symbols, _interleave
 
 # the tracker's first step on a pose system's paths: 7 % fewer step attempts per path than the
 # position systems' 0.5, the same endpoints (BENCHMARKS.md, session 17)
 POSE_INITIAL_STEP = 0.15
 QUATERNION = ("qw", "qx", "qy", "qz")
+QUATERNION_PARAMS = (3, 4, 5, 6)  # where the quaternion sits in a pose target row
 ZERO_ENTRY = 1e-12  # a fixed-transform entry this small (metres or cosines) is exactly 0
 # The orientation: three combinations of the entries of D = |q|²·(A_R − R_target·B⁻¹_R), each an
 # off-diagonal entry, its transpose and a diagonal entry, with fixed complex weights (the same for
@@ -176,4 +177,6 @@ def pose_system(robot: Robot, shared: bool = False) -> PolynomialSystem:
         partial(reaches_target, chain),
         shared=None if shared else partial(pose_system, robot, shared=True),
         initial_step=POSE_INITIAL_STEP,
+        even_params=QUATERNION_PARAMS,
+        probe=partial(pose_probe, chain),
     )

@@ -25,6 +25,7 @@ import numpy as np
 from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
 from .kernels import kernel_tier, kernels_for, tiered
+from .systems import align_even_params
 from .tracker import ReturnCode, TrackerOptions
 from .tracking import refine, track
 
@@ -57,6 +58,9 @@ SAMPLE_TRIES = 5  # sampled configurations to move to p* before the total-degree
 LOOP_OPTIONS = TrackerOptions(
     predictor_tol=1e-6, corrector_tol=1e-8, max_step=0.1, max_steps=4000, cond_max=1e12
 )
+# a system with a probe keeps the best of this many witness points as its p*: on random 6R arms a
+# first point's paths took 18.5–23.9 steps, the best of eight 13.8–18.2 (BENCHMARKS.md, session 20)
+START_CANDIDATES, PROBE_TARGETS = 6, 100
 
 
 @dataclass
@@ -243,6 +247,38 @@ def _from_witness(system: PolynomialSystem, rng: np.random.Generator):
     return p_star, solutions, {"paths": 0, "witness": int(x.shape[0])}
 
 
+def _probe_cost(system: PolynomialSystem, p: np.ndarray, solutions: np.ndarray, probes):
+    """Step attempts per path from (p, solutions) to the probe targets, as a solve tracks them; a
+    target with a failed path counts twice (its retry tracks every path again)."""
+    aligned = align_even_params(p, probes, system.even_params)
+    data = np.hstack([np.broadcast_to(p, probes.shape), aligned])
+    options = TrackerOptions(initial_step=system.initial_step)
+    _, info = track(kernels_for(system).param, solutions, data, options)
+    failed = np.any(info[..., 0] != ReturnCode.SUCCESS, axis=1)
+    return float((info[..., 1].sum(axis=1) * (1 + failed)).sum() / info[..., 1].size)
+
+
+def _best_start(system: PolynomialSystem, p_star, solutions, rng: np.random.Generator):
+    """Of p* and START_CANDIDATES - 1 more witness points (the solutions moved to each, all of them
+    regular and distinct), the one of the lowest ``_probe_cost``; and the costs, in order (None:
+    a point the solutions did not all reach)."""
+    probes = system.probe(rng, PROBE_TARGETS)
+    best = (_probe_cost(system, p_star, solutions, probes), p_star, solutions)
+    costs = [best[0]]
+    homotopy = kernels_for(system).param
+    for _ in range(START_CANDIDATES - 1):
+        p = system.witness(rng)[0]
+        moved, info = track(homotopy, solutions, np.concatenate([p_star, p])[None, :], LOOP_OPTIONS)
+        regular = np.all(info[0, :, 0] == ReturnCode.SUCCESS)
+        if not regular or distinct(moved[0]).size < solutions.shape[0]:
+            costs.append(None)
+            continue
+        costs.append(_probe_cost(system, p, moved[0], probes))
+        if costs[-1] < best[0]:
+            best = (costs[-1], p, moved[0])
+    return best[1], best[2], {"start_candidate_costs": costs}
+
+
 def start_path(system: PolynomialSystem, seed: int) -> Path:
     """Where the start solutions of ``system`` at the seed's p* are cached."""
     return cache_dir() / "starts" / f"{system.digest}_seed{seed}_{source_digest(START_MODULES)}.npz"
@@ -332,6 +368,9 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
             merged = np.vstack([solutions, found])
             solutions = merged[distinct(merged)]
             stats.update(total_degree_stats, witness_short_of=expected)
+        if system.probe is not None:
+            p_star, solutions, candidate_stats = _best_start(system, p_star, solutions, rng)
+            stats.update(candidate_stats)
     stats.update(loop_stats, seconds=time.perf_counter() - began)
     stats["solutions"] = int(solutions.shape[0])
     return StartSolution(system.digest, seed, p_star, solutions, stats)

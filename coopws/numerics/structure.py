@@ -126,7 +126,7 @@ def _written_split(system: PolynomialSystem) -> Split:
     ] + (["expanded"] if system.expanded else [])  # Horner's form and a total-degree homotopy
     digest = hashlib.sha256(json.dumps(payload).encode()).hexdigest()[:20]
     structural = replace(
-        system, name=f"structure:{digest}", coefficients=(), witness=None, factors=()
+        system, name=f"structure:{digest}", coefficients=(), witness=None, probe=None, factors=()
     )
     values = np.array([value for _, value in system.coefficients], dtype=np.float64)
     return Split(Structure(structural, symbols, digest, product_form=not system.expanded), values)

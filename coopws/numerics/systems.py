@@ -89,6 +89,14 @@ class PolynomialSystem:
     initial_step : float
         The tracker's first step in t on this system's paths where the caller gives no options
         (``TrackerOptions.initial_step``): 0.5, or ``POSE_INITIAL_STEP`` for the pose systems.
+    even_params : tuple of int
+        Indices of a block of parameters that enter the equations only through even polynomials
+        (a quaternion: q and −q give the same equations): ``align_even_params`` turns a target's
+        block to the sign nearer the path's start, a shorter path to the same solutions.
+    probe : callable or None
+        ``probe(rng, count)`` -> (count, p) real parameter rows the system has real solutions at:
+        the start solve keeps, of several witness points, the one whose paths to them take the
+        fewest steps (``start.START_CANDIDATES``).
     """
 
     name: str
@@ -103,6 +111,8 @@ class PolynomialSystem:
     sample: Callable | None = field(default=None, compare=False)
     root_bound: int | None = field(default=None, compare=False)
     initial_step: float = field(default=0.5, compare=False)
+    even_params: tuple[int, ...] = field(default=(), compare=False)
+    probe: Callable | None = field(default=None, compare=False)
     expanded: bool = False
 
     @property
@@ -156,6 +166,20 @@ class PolynomialSystem:
 
     def __str__(self) -> str:
         return "\n".join(f"f{i + 1} = {sp.sstr(e)}" for i, e in enumerate(self.equations))
+
+
+def align_even_params(p_start: np.ndarray, params: np.ndarray, block: tuple[int, ...]):
+    """``params`` (T, p) with each row's ``block`` negated where its hermitian product with the
+    start's block has a negative real part: the nearer of two rows with the same equations (the
+    system's ``even_params``), so the path to it is the shorter (10 % fewer steps per path on the
+    ur5-pose arm, up to half from a point that had them doubled: BENCHMARKS.md, session 20)."""
+    if not block:
+        return params
+    index = list(block)
+    farther = np.flatnonzero((params[:, index].conj() @ p_start[index]).real < 0.0)
+    aligned = params.copy()
+    aligned[np.ix_(farther, index)] *= -1.0
+    return aligned
 
 
 def _polynomial(expr) -> sp.Expr:
