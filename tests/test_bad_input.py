@@ -450,10 +450,12 @@ def test_site_refuses_two_datasets_of_one_study(two_datasets_of_one_study, tmp_p
     assert not (tmp_path / "site").exists()
 
 
-def _coopws_robots(stdout):
+def _coopws_robots(stdout, unbuffered=False):
     """``coopws robots`` through the console script's ``run()``, stdout block-buffered as in a
-    shell."""
+    shell (or unbuffered: every print writes at once)."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    if unbuffered:
+        env["PYTHONUNBUFFERED"] = "1"
     command = [
         sys.executable,
         "-c",
@@ -474,8 +476,9 @@ def test_a_reader_that_stops_early_is_no_error():
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
-def test_output_that_cannot_be_written_is_one_line_and_exit_1():
+@pytest.mark.parametrize("unbuffered", [False, True])
+def test_output_that_cannot_be_written_is_one_line_and_exit_1(unbuffered):
     with open("/dev/full", "w") as full:
-        done = _coopws_robots(full)
+        done = _coopws_robots(full, unbuffered)
     assert done.returncode == 1
     assert done.stderr == "coopws: error: writing the output: No space left on device\n"

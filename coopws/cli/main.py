@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import errno
 import math
 import os
 import re
@@ -380,8 +381,16 @@ def main(argv=None) -> int:
         return 1
     except BrokenPipeError:
         return 0
+    except OSError as exc:
+        if exc.errno not in _OUT_OF_SPACE:
+            raise
+        print(f"coopws: error: writing the output: {exc.strerror}", file=sys.stderr)
+        return 1
     return 0
 
+
+# a write that failed for want of room: a fault of the run, not of the code (no traceback)
+_OUT_OF_SPACE = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
 
 # verbs that leave no thread, server or worker behind once main() returns
 _NOTHING_LEFT_RUNNING = {"solve", "robots"}
