@@ -453,3 +453,18 @@ def test_the_pose_check_is_relative_to_the_frames_size(shift, reaches):
     x = np.column_stack([np.cos(q), np.sin(q)]).reshape(1, 1, 12)
     chain = tuple(load_robot("ur10-pose").z_chain())
     assert reaches_target(chain, x.astype(complex), target.astype(complex))[0, 0] == reaches
+
+
+def test_the_pose_check_takes_each_endpoint_to_its_own_target_and_nan_reaches_none():
+    from coopws.numerics.chains import reaches_target
+
+    rows, conv, tool = oracle.load_arm(oracle.BUILTIN_ROBOTS / "ur5-pose.toml")
+    q = np.array([[0.3, -1.1, 1.4, -0.6, 1.2, 0.4], [-0.7, -0.4, 0.9, 1.1, -0.3, 2.0]])
+    targets = pose_rows(oracle.dh_fk(rows, q, conv, tool))
+    cs = np.stack([np.cos(q), np.sin(q)], axis=-1).reshape(2, 12)
+    x = np.array([[cs[0], np.full(12, np.nan)], [cs[1], cs[0]]], complex)  # (2 targets, 2 paths)
+    chain = tuple(load_robot("ur5-pose").z_chain())
+    assert reaches_target(chain, x, targets.astype(complex)).tolist() == [
+        [True, False],
+        [True, False],
+    ]

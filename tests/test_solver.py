@@ -465,6 +465,21 @@ def test_duplicates_are_within_an_absolute_and_relative_tolerance_of_earlier_suc
     ]
 
 
+def test_a_duplicate_agrees_in_every_coordinate_and_nan_is_never_one():
+    ok, dup = ReturnCode.SUCCESS, ReturnCode.DUPLICATE
+    x = np.array(
+        [
+            [[1.0, 0.0, 0.0], [1.0, 0.0, 0.5]],  # equal but for the last coordinate
+            [[0.3, np.nan, 0.0], [0.3, np.nan, 0.0]],
+            [[0.2, 0.4, 0.6], [0.2, 0.4, 0.6 + 1e-9]],
+        ],
+        complex,
+    )
+    codes = np.full((3, 2), ok, dtype=np.int64)
+    mark_duplicates(x, codes)
+    assert codes.tolist() == [[ok, ok], [ok, ok], [ok, dup]]
+
+
 def test_a_stall_late_and_far_beside_finite_endpoints_is_far_away_else_a_failure():
     """FAR_AWAY: MIN_STEP or MAX_STEPS, at t >= 0.9, with |x| >= 1e4, at a target with a SUCCESS
     path; short of any one condition the path keeps its failure code."""

@@ -66,9 +66,28 @@ def reaches_target(chain, x: np.ndarray, params: np.ndarray, tol: float = 1e-6) 
     target = np.zeros(params.shape[:-1] + (3, 4), dtype=complex)
     target[..., :3] = quaternion_rotations(params[..., 3:])
     target[..., 3] = params[..., :3]
-    error = np.abs(frames - target[:, None]).max(axis=(-2, -1))
-    scale = np.maximum(1.0, np.abs(frames).max(axis=(-2, -1)))
-    return error <= tol * scale
+    flat = frames.reshape(-1, 3, 4)
+    return _within(flat, np.ascontiguousarray(target), x.shape[1], tol).reshape(x.shape[:2])
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _within(frames, target, paths, tol):
+    """frames[k] (N, 3, 4) within tol · max(1, |frame|) of target[k // paths] in every entry, in
+    one pass and in squared moduli (numpy's temporaries and square roots cost about 0.5 µs per
+    ur5-pose path)."""
+    out = np.empty(frames.shape[0], np.bool_)
+    for k in range(frames.shape[0]):
+        goal = target[k // paths]
+        error, scale = 0.0, 1.0
+        for i in range(3):
+            for j in range(4):
+                z, gap = frames[k, i, j], frames[k, i, j] - goal[i, j]
+                gap2 = gap.real * gap.real + gap.imag * gap.imag
+                if gap2 > error or gap2 != gap2:  # NaN is no pose: it stays NaN
+                    error = gap2
+                scale = max(scale, z.real * z.real + z.imag * z.imag)
+        out[k] = error <= tol * tol * scale
+    return out
 
 
 def random_complex_angles(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -122,20 +122,23 @@ def _mark_duplicates(x, codes, lo, hi):
         for j in range(1, n_paths):
             if codes[t, j] != _SUCCESS:
                 continue
-            scale = 0.0
+            scale2 = 0.0  # squared moduli: no square root per coordinate
             for k in range(n):
-                a = abs(x[t, j, k])
-                if a > scale or a != a:
-                    scale = a
+                z = x[t, j, k]
+                a2 = z.real * z.real + z.imag * z.imag
+                if a2 > scale2 or a2 != a2:
+                    scale2 = a2
+            tol = DUPLICATE_TOL * (1.0 + np.sqrt(scale2))
             for i in range(j):
                 if codes[t, i] != _SUCCESS:
                     continue
-                diff = 0.0
-                for k in range(n):
-                    a = abs(x[t, i, k] - x[t, j, k])
-                    if a > diff or a != a:
-                        diff = a
-                if diff <= DUPLICATE_TOL * (1.0 + scale):
+                same = True
+                for k in range(n):  # most pairs differ in their first coordinates: stop there
+                    d = x[t, i, k] - x[t, j, k]
+                    if not d.real * d.real + d.imag * d.imag <= tol * tol:
+                        same = False
+                        break
+                if same:
                     codes[t, j] = _DUPLICATE
                     break
 
