@@ -1080,3 +1080,39 @@ def test_a_map_marks_real_but_outside_limits_only_where_no_configuration_is_in_l
     both = (w1["m1"] > 0) & (w1["out1"] > 0) & (w1["failed_paths"] == 0)
     both &= w1["singular_paths"] == 0
     np.testing.assert_array_equal(shown[w1["j"][both], w1["i"][both]], w1["m1"][both])
+
+
+@pytest.mark.parametrize(
+    "costs, says",
+    [
+        (None, None),
+        (
+            [16.98, 25.18, None, 18.1],
+            "kept, as p*, the point whose paths to 100 real probe poses took",
+        ),
+        ([25.56, 38.0, 21.17], "21.2, where the first took 25.6"),
+    ],
+)
+def test_the_method_page_says_how_p_star_was_chosen(costs, says):
+    """The system's prose names the start's choice among witness points (``start._best_start``),
+    and says nothing of it where the start made none."""
+    from jinja2 import Environment, FileSystemLoader, StrictUndefined
+
+    from coopws.report.pages import _candidates
+    from coopws.report.site import TEMPLATES
+
+    env = Environment(loader=FileSystemLoader(str(TEMPLATES)), undefined=StrictUndefined)
+    context = {
+        "name": "pose:arm", "unknowns": ["c1"], "params": ["x"], "equations": ["c1"],
+        "degrees": [2], "total_degree": 2, "start_solutions": 8, "paths": 0, "witness": 1,
+        "sampled": 0, "root_bound": "?", "loops": 6, "seconds": "1.2", "codes": "",
+        **_candidates(costs),
+    }  # fmt: skip
+    text = " ".join(env.get_template("prose/system.html").render(item={"context": context}).split())
+    if says is None:
+        assert "p*" not in text and "probe" not in text
+        return
+    assert says in text
+    assert f"moved them to {len(costs) - 1} more random points" in text
+    assert ("(1 not reached by every path)" in text) == (None in costs)
+    assert ("the first, 17" in text) == (costs[0] == 16.98)

@@ -233,6 +233,20 @@ def _stat_cell(value) -> str:
     return f"{value:.3g}" if isinstance(value, float) else str(value)
 
 
+def _candidates(costs: list | None) -> dict:
+    """The start's choice of p* among witness points (``start._best_start``) for the prose."""
+    if not costs:
+        return {"candidates": 0}
+    reached = [c for c in costs if c is not None]
+    return {
+        "candidates": len(costs),
+        "unreached": len(costs) - len(reached),
+        "first_cost": f"{costs[0]:.3g}",
+        "chosen_cost": f"{min(reached):.3g}",
+        "kept_first": costs[0] == min(reached),
+    }
+
+
 def _system_items(b, s: Dataset, system: dict) -> list:
     st = system.get("start_stats", {})
     prose = Prose(
@@ -257,13 +271,14 @@ def _system_items(b, s: Dataset, system: dict) -> list:
             "loops": st.get("monodromy_loops", "?"),
             "seconds": f"{st.get('seconds', 0):.3g}",
             "codes": ", ".join(f"{k}: {v}" for k, v in sorted(st.get("codes", {}).items())),
+            **_candidates(st.get("start_candidate_costs")),
         },
     )
     stats = pd.DataFrame(
         [
             {
                 "system": system["name"],
-                **{k: v for k, v in st.items() if not isinstance(v, dict)},
+                **{k: v for k, v in st.items() if not isinstance(v, (dict, list))},
                 **{f"code_{k}": v for k, v in st.get("codes", {}).items()},
             }
         ]
