@@ -1,6 +1,7 @@
 """Bad input on the command line: one line naming the field and the value, exit status 2, nothing
 written (the working directory is unchanged) and no traceback."""
 
+import errno
 import os
 import subprocess
 import sys
@@ -462,6 +463,39 @@ def _coopws_robots(stdout, unbuffered=False):
         "import sys; sys.argv[1:] = ['robots']; from coopws.cli.main import run; run()",
     ]
     return subprocess.run(command, stdout=stdout, stderr=subprocess.PIPE, text=True, env=env)
+
+
+@pytest.mark.parametrize(
+    "error, status, says",
+    [
+        (
+            OSError(errno.ENOSPC, "No space left on device", "/c/k.py"),
+            1,
+            "writing /c/k.py: No space left on device",
+        ),
+        (
+            OSError(errno.EDQUOT, "Disk quota exceeded"),
+            1,
+            "writing the output: Disk quota exceeded",
+        ),
+        (PermissionError(errno.EACCES, "Permission denied", "/c"), None, None),
+    ],
+)
+def test_a_write_short_of_room_is_one_line_and_any_other_os_error_is_not_hidden(
+    monkeypatch, capsys, error, status, says
+):
+    from coopws.cli import main as cli_main
+
+    def fails(args):
+        raise error
+
+    monkeypatch.setattr(cli_main.robots_verb, "cmd_robots", fails)
+    if status is None:  # a bug or a setup fault: its traceback is what tells the cause
+        with pytest.raises(PermissionError):
+            cli_main.main(["robots"])
+        return
+    assert cli_main.main(["robots"]) == status
+    assert capsys.readouterr().err == f"coopws: error: {says}\n"
 
 
 def test_a_reader_that_stops_early_is_no_error():

@@ -185,14 +185,15 @@ def test_a_quaternion_and_its_negative_take_one_path_the_nearer_sign():
 
 
 def test_the_sign_alignment_turns_only_the_farther_rows():
-    start = np.array([9.0, 9.0, 9.0, 0.6 + 0.3j, 0.8j, 0.0, 0.0])
+    p_star = np.array([9.0, 9.0, 9.0, 0.6 + 0.3j, 0.8j, 0.0, 0.0])
     rows = np.array(
-        [[1, 2, 3, 1, 0, 0, 0], [1, 2, 3, -1, 0, 0, 0], [1, 2, 3, 0, -1, 0, 0]], complex
-    )
-    aligned = align_even_params(start, rows, QUATERNION_PARAMS)
+        [[1, 2, 3, 1, 0, 0, 0], [1, 2, 3, -1, 0, 0, 0], [1, 2, 3, 0, -1, 0, 0], p_star, -p_star]
+    )  # the complex rows need the hermitian product: p*'s own q·q has a negative real part
+    aligned = align_even_params(p_star, rows, QUATERNION_PARAMS)
     assert np.array_equal(aligned[:, :3], rows[:, :3])
-    assert np.array_equal(aligned[:, 3:], [[1, 0, 0, 0], [1, 0, 0, 0], [0, -1, 0, 0]])
-    assert align_even_params(start, rows, ()) is rows
+    expected = [[1, 0, 0, 0], [1, 0, 0, 0], [0, -1, 0, 0], p_star[3:], p_star[3:]]
+    assert np.array_equal(aligned[:, 3:], expected)
+    assert align_even_params(p_star, rows, ()) is rows
 
 
 @pytest.mark.parametrize("coupled", [False, True])
@@ -251,6 +252,57 @@ def test_the_start_keeps_the_witness_point_of_the_fewest_steps(monkeypatch):
     best, plain = (Solver(system, start=s).solve(poses) for s in (chosen, first))
     assert best.steps.mean() < 0.85 * plain.steps.mean()
     assert same_endpoint_sets(best, plain)
+
+
+class _FakeTrack:
+    """``start.track`` stand-in: each call's data recorded; a move to a candidate point (one row)
+    returns the next of ``moves`` (x, codes), a probe run 10 steps per path with SUCCESS but for
+    the targets in ``failed``."""
+
+    def __init__(self, moves, failed=()):
+        self.moves, self.failed, self.data = list(moves), set(failed), []
+
+    def __call__(self, homotopy, starts, data, options):
+        self.data.append(data)
+        if data.shape[0] == 1:
+            x, codes = self.moves.pop(0)
+            info = np.zeros((1, len(x), 5))
+            info[0, :, 0] = codes
+            return x[None], info
+        info = np.zeros((data.shape[0], starts.shape[0], 5))
+        info[..., 1] = 10.0
+        for t in self.failed:
+            info[t, 0, 0] = 2  # one path of target t failed
+        return np.zeros(info.shape[:2] + (starts.shape[1],), complex), info
+
+
+def test_the_probe_cost_counts_a_failed_target_twice_and_tracks_the_aligned_sign(monkeypatch):
+    system = api.pose_system(load_robot("ur5-pose"))
+    probes = system.probe(np.random.default_rng(4), 5)
+    probes[1, 3:] *= -1.0
+    fake = _FakeTrack([], failed={2})
+    monkeypatch.setattr(start, "track", fake)
+    p = np.array([0.1, 0.2, 0.3, 0.5 + 0.1j, 0.5, -0.5j, 0.5])
+    cost = start._probe_cost(system, p, np.zeros((8, 12), complex), probes)
+    assert cost == (10 * 8 * 4 + 2 * 10 * 8) / 40
+    (data,) = fake.data
+    assert np.array_equal(data[:, 7:], align_even_params(p, probes, QUATERNION_PARAMS))
+    assert not np.array_equal(data[:, 7:], probes)  # one of them was turned
+
+
+def test_a_candidate_start_some_path_missed_or_merged_is_skipped(monkeypatch):
+    system = api.pose_system(load_robot("ur5-pose"))
+    solutions = np.arange(24, dtype=complex).reshape(2, 12)
+    merged = np.vstack([solutions[0], solutions[0] + 1e-9])
+    moves = [(solutions, [0, 2]), (merged, [0, 0]), (solutions + 1, [0, 0])]
+    monkeypatch.setattr(start, "track", _FakeTrack(moves))
+    monkeypatch.setattr(start, "START_CANDIDATES", 4)
+    monkeypatch.setattr(start, "_probe_cost", lambda system, p, x, probes: 9.0 - x.real.min())
+    rng = np.random.default_rng(0)
+    p_star = system.witness(rng)[0]
+    chosen, kept, stats = start._best_start(system, p_star, solutions, rng)
+    assert stats["start_candidate_costs"] == [9.0, None, None, 8.0]
+    assert np.array_equal(kept, solutions + 1) and not np.array_equal(chosen, p_star)
 
 
 def test_the_16_solution_arm_gives_16():
@@ -468,3 +520,12 @@ def test_the_pose_check_takes_each_endpoint_to_its_own_target_and_nan_reaches_no
         [True, False],
         [True, False],
     ]
+
+    from coopws.numerics.chains import _within
+
+    huge = np.full((2, 3, 4), 1e160, complex)
+    huge[1, :, :3] = np.eye(3) * 1e160
+    goal = np.zeros((1, 3, 4), complex)
+    goal[0, :, :3] = np.eye(3)
+    assert _within(huge, goal, 2, 1e-6).tolist() == [False, False]  # squares would overflow
+    assert _within(huge, huge[1:], 2, 1e-6).tolist() == [False, True]

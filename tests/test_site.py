@@ -1093,24 +1093,36 @@ def test_a_map_marks_real_but_outside_limits_only_where_no_configuration_is_in_l
         ([25.56, 38.0, 21.17], "21.2, where the first took 25.6"),
     ],
 )
-def test_the_method_page_says_how_p_star_was_chosen(costs, says):
-    """The system's prose names the start's choice among witness points (``start._best_start``),
-    and says nothing of it where the start made none."""
+@pytest.mark.parametrize("params", [["x", "y"], ["x", "qw"]])
+def test_the_method_page_says_how_p_star_was_chosen(costs, says, params):
+    """The system's prose names the start's choice among witness points (``start._best_start``)
+    and, for a quaternion, the sign it is tracked with; nothing of either where there is none.
+    The start statistics' table keeps its numbers, not the costs' list."""
     from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
-    from coopws.report.pages import _candidates
+    from coopws.report.pages import _system_items
     from coopws.report.site import TEMPLATES
 
-    env = Environment(loader=FileSystemLoader(str(TEMPLATES)), undefined=StrictUndefined)
-    context = {
-        "name": "pose:arm", "unknowns": ["c1"], "params": ["x"], "equations": ["c1"],
-        "degrees": [2], "total_degree": 2, "start_solutions": 8, "paths": 0, "witness": 1,
-        "sampled": 0, "root_bound": "?", "loops": 6, "seconds": "1.2", "codes": "",
-        **_candidates(costs),
+    class Tables:
+        def table(self, headers, rows, **_):
+            return headers, rows
+
+    stats = {"witness": 1, "monodromy_loops": 6, "seconds": 1.2}
+    if costs is not None:
+        stats["start_candidate_costs"] = costs
+    system = {
+        "name": "pose:arm", "unknowns": ["c1"], "params": params, "equations": ["c1"],
+        "degrees": [2], "total_degree": 2, "start_solutions": 8, "start_stats": stats,
     }  # fmt: skip
-    text = " ".join(env.get_template("prose/system.html").render(item={"context": context}).split())
+    study = type("Study", (), {"name": "s"})()
+    prose, (headers, rows) = _system_items(Tables(), study, system)
+    assert headers == ["system", "witness", "monodromy loops", "seconds"]
+    assert rows == [["pose:arm", "1", "6", "1.2"]]
+    env = Environment(loader=FileSystemLoader(str(TEMPLATES)), undefined=StrictUndefined)
+    text = " ".join(env.get_template("prose/system.html").render(item=prose).split())
+    assert ("nearer p*'s (q and −q" in text) == ("qw" in params)
     if says is None:
-        assert "p*" not in text and "probe" not in text
+        assert "probe" not in text and "more random points" not in text
         return
     assert says in text
     assert f"moved them to {len(costs) - 1} more random points" in text

@@ -478,6 +478,10 @@ def test_a_duplicate_agrees_in_every_coordinate_and_nan_is_never_one():
     codes = np.full((3, 2), ok, dtype=np.int64)
     mark_duplicates(x, codes)
     assert codes.tolist() == [[ok, ok], [ok, ok], [ok, dup]]
+    huge = np.array([[[1e160, 0, 0], [-1e160, 5e159, 1]], [[1e160, 0, 0], [1e160, 0, 0]]], complex)
+    codes = np.full((2, 2), ok, dtype=np.int64)
+    mark_duplicates(huge, codes)  # squares of these overflow: the moduli decide
+    assert codes.tolist() == [[ok, ok], [ok, dup]]
 
 
 def test_a_stall_late_and_far_beside_finite_endpoints_is_far_away_else_a_failure():

@@ -353,6 +353,10 @@ def _reuse_freed_memory() -> None:
     libc.mallopt(m_trim_threshold, (1 << 31) - 1)
 
 
+# a write that failed for want of room: a fault of the run, not of the code (no traceback)
+_OUT_OF_SPACE = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
+
+
 def main(argv=None) -> int:
     """Run one ``coopws`` command (``argv``: the arguments, default ``sys.argv[1:]``); returns
     the exit status: 0, 2 for bad input, 1 for a failed run."""
@@ -384,13 +388,11 @@ def main(argv=None) -> int:
     except OSError as exc:
         if exc.errno not in _OUT_OF_SPACE:
             raise
-        print(f"coopws: error: writing the output: {exc.strerror}", file=sys.stderr)
+        where = exc.filename or "the output"
+        print(f"coopws: error: writing {where}: {exc.strerror}", file=sys.stderr)
         return 1
     return 0
 
-
-# a write that failed for want of room: a fault of the run, not of the code (no traceback)
-_OUT_OF_SPACE = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
 
 # verbs that leave no thread, server or worker behind once main() returns
 _NOTHING_LEFT_RUNNING = {"solve", "robots"}

@@ -9,6 +9,7 @@ import numba
 import numpy as np
 
 WITNESS_IMAG = 0.5  # spread of the witness angles' imaginary parts
+_SQUARE_SAFE = 1e150  # a squared modulus below this leaves room for the pose check's products
 
 
 def tool_frames(chain, cs: np.ndarray) -> np.ndarray:
@@ -78,15 +79,25 @@ def _within(frames, target, paths, tol):
     out = np.empty(frames.shape[0], np.bool_)
     for k in range(frames.shape[0]):
         goal = target[k // paths]
-        error, scale = 0.0, 1.0
+        error2, scale2 = 0.0, 1.0
         for i in range(3):
             for j in range(4):
                 z, gap = frames[k, i, j], frames[k, i, j] - goal[i, j]
                 gap2 = gap.real * gap.real + gap.imag * gap.imag
-                if gap2 > error or gap2 != gap2:  # NaN is no pose: it stays NaN
-                    error = gap2
-                scale = max(scale, z.real * z.real + z.imag * z.imag)
-        out[k] = error <= tol * tol * scale
+                if gap2 > error2 or gap2 != gap2:  # NaN is no pose: it stays NaN
+                    error2 = gap2
+                scale2 = max(scale2, z.real * z.real + z.imag * z.imag)
+        if scale2 <= _SQUARE_SAFE:
+            out[k] = error2 <= tol * tol * scale2
+            continue
+        error, scale = 0.0, 1.0  # squares this large may have overflowed: compare the moduli
+        for i in range(3):
+            for j in range(4):
+                gap = abs(frames[k, i, j] - goal[i, j])
+                if gap > error or gap != gap:
+                    error = gap
+                scale = max(scale, abs(frames[k, i, j]))
+        out[k] = error <= tol * scale
     return out
 
 

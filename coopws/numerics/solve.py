@@ -115,6 +115,22 @@ class SolveResult:
         return ReturnCode.counts(self.codes)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _max_modulus(z):
+    """max_k |z_k| (NaN if any is), one square root (squares, unless they may have overflowed)."""
+    top2 = 0.0
+    for v in z:
+        a2 = v.real * v.real + v.imag * v.imag
+        if a2 > top2 or a2 != a2:
+            top2 = a2
+    if top2 <= 1e300 or top2 != top2:
+        return np.sqrt(top2)
+    top = 0.0
+    for v in z:
+        top = max(top, abs(v))
+    return top
+
+
 @numba.njit(cache=True, nogil=True)
 def _mark_duplicates(x, codes, lo, hi):
     n_paths, n = x.shape[1:]
@@ -122,20 +138,15 @@ def _mark_duplicates(x, codes, lo, hi):
         for j in range(1, n_paths):
             if codes[t, j] != _SUCCESS:
                 continue
-            scale2 = 0.0  # squared moduli: no square root per coordinate
-            for k in range(n):
-                z = x[t, j, k]
-                a2 = z.real * z.real + z.imag * z.imag
-                if a2 > scale2 or a2 != a2:
-                    scale2 = a2
-            tol = DUPLICATE_TOL * (1.0 + np.sqrt(scale2))
+            tol = DUPLICATE_TOL * (1.0 + _max_modulus(x[t, j]))
             for i in range(j):
                 if codes[t, i] != _SUCCESS:
                     continue
                 same = True
                 for k in range(n):  # most pairs differ in their first coordinates: stop there
                     d = x[t, i, k] - x[t, j, k]
-                    if not d.real * d.real + d.imag * d.imag <= tol * tol:
+                    # |d| >= its larger part: most coordinates are told apart without a root
+                    if not (max(abs(d.real), abs(d.imag)) <= tol and abs(d) <= tol):
                         same = False
                         break
                 if same:

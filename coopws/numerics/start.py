@@ -58,8 +58,9 @@ SAMPLE_TRIES = 5  # sampled configurations to move to p* before the total-degree
 LOOP_OPTIONS = TrackerOptions(
     predictor_tol=1e-6, corrector_tol=1e-8, max_step=0.1, max_steps=4000, cond_max=1e12
 )
-# a system with a probe keeps the best of this many witness points as its p*: on random 6R arms a
-# first point's paths took 18.5–23.9 steps, the best of eight 13.8–18.2 (BENCHMARKS.md, session 20)
+# a system with a probe keeps the best of this many witness points as its p*: on six random 6R arms
+# a first point's paths took 18.5–23.9 steps per path, the best of six 13.6–21.0 (BENCHMARKS.md,
+# session 20)
 START_CANDIDATES, PROBE_TARGETS = 6, 100
 
 

@@ -12,6 +12,7 @@ import json
 import pandas as pd
 
 from ..counts.postfailure import Grasp
+from ..numerics.start import PROBE_TARGETS
 from ..study.dataset import Dataset
 from . import figures as F
 from .measure_pages import measures_page
@@ -240,6 +241,7 @@ def _candidates(costs: list | None) -> dict:
     reached = [c for c in costs if c is not None]
     return {
         "candidates": len(costs),
+        "probes": PROBE_TARGETS,
         "unreached": len(costs) - len(reached),
         "first_cost": f"{costs[0]:.3g}",
         "chosen_cost": f"{min(reached):.3g}",
