@@ -160,6 +160,9 @@ def test_the_site_has_the_pose_study_pages(tiny, tmp_path):
     out = build_site([directory], tmp_path / "public")
     measures = (out / "tiny-pose-pose-measures.html").read_text()
     assert "uniform in SO(3)" in measures and "socket · Rx(180°)" in measures
+    said = " ".join(measures.split())
+    assert "the best of 6 such points (the fewest step attempts to 100 probe poses)" in said
+    assert "tracked with the sign nearer p*'s" in said
     assert "|Wf|(δ, a, φ) per failure case" in measures and "tiny-pose-pose-wcap" in measures
     assert "The best socket over (ψ, δ, a, φ)" in measures
     overall = pd.read_parquet(out / "data" / "tiny-pose-pose-optimum-overall.parquet")

@@ -18,6 +18,7 @@ import pandas as pd
 
 from ..counts.measures import estimate
 from ..model.robots import robot_from_dict
+from ..numerics.start import PROBE_TARGETS, START_CANDIDATES
 from ..study.dataset import Dataset, load_any_dataset
 from ..study.pose_config import KIND
 from . import figures as F
@@ -169,6 +170,8 @@ def measures_page(b, ps: PoseStudy) -> Page:
         "assumptions": m["assumptions"],
         "holds_nothing": ", ".join(m["holds_nothing"]) or "none",
         "failed": sum(m["failed_paths"].values()),
+        "start_points": START_CANDIDATES,
+        "probes": PROBE_TARGETS,
         "paths": m["paths"],
         "omega_pages": [
             Link(f"{roll_name(ps.name, r)}-omega.html", f"φ = {r:g}°") for r in ps.rolls
