@@ -149,11 +149,10 @@ def _w1_caption(samples: int, sobol: int | None) -> str:
     return f"|S| · mean over the {samples} sample poses; SE {se}"
 
 
-def measures_page(b, ps: PoseStudy) -> Page:
-    """|W1|, |W∩|(δ) and |Wf| with their SE, and what each number assumes."""
+def _intro_context(ps: PoseStudy) -> dict:
+    """The introduction's context (``pose_study_intro.html``): the study and its assumptions."""
     m, cfg = ps.meta, ps.meta["config"]
-    page = Page(ps.file, f"{ps.name}: fault tolerance of pose arms in R³ × SO(3)")
-    context = {
+    return {
         "name": ps.name,
         "dataset": m["dataset"],
         "robot1": cfg["robot1"],
@@ -177,6 +176,13 @@ def measures_page(b, ps: PoseStudy) -> Page:
             Link(f"{roll_name(ps.name, r)}-omega.html", f"φ = {r:g}°") for r in ps.rolls
         ],
     }
+
+
+def measures_page(b, ps: PoseStudy) -> Page:
+    """|W1|, |W∩|(δ) and |Wf| with their SE, and what each number assumes."""
+    m = ps.meta
+    page = Page(ps.file, f"{ps.name}: fault tolerance of pose arms in R³ × SO(3)")
+    context = _intro_context(ps)
     page.sections.append(Section(None, [Prose("pose_study_intro.html", context)]))
     rows, data = w1_rows(ps)
     page.sections.append(
