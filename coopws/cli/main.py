@@ -388,10 +388,14 @@ def main(argv=None) -> int:
     except OSError as exc:
         if exc.errno not in _OUT_OF_SPACE:
             raise
-        where = exc.filename or "the output"
-        print(f"coopws: error: writing {where}: {exc.strerror}", file=sys.stderr)
-        return 1
+        return _write_fault(exc)
     return 0
+
+
+def _write_fault(exc: OSError) -> int:
+    """One line for a write that failed (the file it names, else the output); the status 1."""
+    print(f"coopws: error: writing {exc.filename or 'the output'}: {exc.strerror}", file=sys.stderr)
+    return 1
 
 
 # verbs that leave no thread, server or worker behind once main() returns
@@ -409,8 +413,7 @@ def run() -> None:
         except BrokenPipeError:  # a reader that stopped early (`| head`) wants no more
             pass
         except OSError as exc:  # a full disk, say: the output is incomplete
-            print(f"coopws: error: writing the output: {exc.strerror}", file=sys.stderr)
-            status = 1
+            status = _write_fault(exc)
         sys.stderr.flush()
         os._exit(status)
     sys.exit(status)

@@ -34,7 +34,7 @@ from .start import (
     start_path,
     start_solution,
 )
-from .systems import PolynomialSystem, align_even_params
+from .systems import PolynomialSystem, path_rows
 from .threads import TARGET_GRAIN, over_ranges
 from .tracker import ReturnCode, TrackerOptions
 from .tracking import track
@@ -184,8 +184,7 @@ class Solver:
 
     def _track(self, p_start, starts, params, options):
         params = np.asarray(params, dtype=np.complex128).reshape(-1, len(self.system.params))
-        aligned = align_even_params(p_start, params, self.system.even_params)
-        data = np.hstack([np.broadcast_to(p_start, params.shape), aligned])
+        data = path_rows(self.system, p_start, params)
         x, info = track(self.kernels.param, starts, data, options)
         codes = info[..., 0].astype(np.int64)
         far = (

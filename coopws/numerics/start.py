@@ -25,7 +25,7 @@ import numpy as np
 from ..files import atomic_write, cache_dir, exclusive
 from ..sourcedigest import source_digest
 from .kernels import kernel_tier, kernels_for, tiered
-from .systems import align_even_params
+from .systems import path_rows
 from .tracker import ReturnCode, TrackerOptions
 from .tracking import refine, track
 
@@ -251,10 +251,8 @@ def _from_witness(system: PolynomialSystem, rng: np.random.Generator):
 def _probe_cost(system: PolynomialSystem, p: np.ndarray, solutions: np.ndarray, probes):
     """Step attempts per path from (p, solutions) to the probe targets, as a solve tracks them; a
     target with a failed path counts twice (its retry tracks every path again)."""
-    aligned = align_even_params(p, probes, system.even_params)
-    data = np.hstack([np.broadcast_to(p, probes.shape), aligned])
     options = TrackerOptions(initial_step=system.initial_step)
-    _, info = track(kernels_for(system).param, solutions, data, options)
+    _, info = track(kernels_for(system).param, solutions, path_rows(system, p, probes), options)
     failed = np.any(info[..., 0] != ReturnCode.SUCCESS, axis=1)
     return float((info[..., 1].sum(axis=1) * (1 + failed)).sum() / info[..., 1].size)
 

@@ -182,6 +182,13 @@ def align_even_params(p_start: np.ndarray, params: np.ndarray, block: tuple[int,
     return aligned
 
 
+def path_rows(system: PolynomialSystem, p_start: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """The parameter homotopy's data rows (T, 2p) from p_start to each row of ``params``: the
+    start, then the target with its even block aligned (``align_even_params``)."""
+    aligned = align_even_params(p_start, params, system.even_params)
+    return np.hstack([np.broadcast_to(p_start, params.shape), aligned])
+
+
 def _polynomial(expr) -> sp.Expr:
     """Expanded, with every term below DROP_TOL of the equation's largest coefficient dropped
     (floating-point residue of the fixed geometry, e.g. cos of a twist rounded near 90°)."""
