@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from coopws import api
+from coopws.numerics import endgame as endgame_module
 from coopws.numerics import solve as solve_module
 from coopws.numerics.endgame import STALLED, settle
 from coopws.numerics.pose_systems import pose_system
@@ -51,6 +52,25 @@ def test_paths_to_a_wrist_singularity_end_singular_on_it(name, without, monkeypa
     # on the singular set itself: sin θ5 = 0 (complex points of the curve included)
     assert np.abs(result.x[..., S5][ended]).max() <= 1e-6
     assert np.all(result.residual[ended] <= 1e-9)
+
+
+def test_the_shared_kernels_settle_with_the_arms_own_equations(monkeypatch):
+    """A solver on the shared kernels settles its stalled paths with the arm's own equations (the
+    same, with exact zeros: 20 times cheaper to evaluate than the shared form's)."""
+    own = pose_system(api.load_robot("ur10-pose"))
+    solver = solve_module._prepared(own, 0, "shared")
+    assert solver.system is own.shared()
+    settled_with, settle = [], endgame_module.settle
+
+    def recorded(system, *args):
+        settled_with.append(system)
+        return settle(system, *args)
+
+    monkeypatch.setattr(endgame_module, "settle", recorded)
+    rows, _ = wrist_targets("ur10-pose", 20, 0.0)
+    result = solver.solve(rows)
+    assert settled_with and all(system is own for system in settled_with)
+    assert np.count_nonzero(result.failed) <= 1, result.code_counts()
 
 
 @pytest.mark.parametrize("name", ["ur10-pose", "irb120-pose"])

@@ -169,8 +169,13 @@ class Solver:
         seed: int = 0,
         options: TrackerOptions | None = None,
         start: StartSolution | None = None,
+        exact: PolynomialSystem | None = None,
     ):
         self.system = system
+        # the sympy equations the singular endgame evaluates: for shared kernels the arm's own
+        # form, the same equations with its zeros and right angles exact (a UR10's Jacobian: 0.18
+        # ms a call against 3.7, lambdified in 0.7 s against 6.8)
+        self.exact = exact or system
         self.seed = seed
         self.options = options or TrackerOptions(initial_step=system.initial_step)
         self.kernels = kernels_for(system)
@@ -251,7 +256,7 @@ class Solver:
         if retried.any():
             rows = np.flatnonzero(retried)
             x2, codes2, residual2, cond2 = singular_endgame(
-                self.system, x[rows], codes[rows], info[rows, :, 2], params[rows], self.options
+                self.exact, x[rows], codes[rows], info[rows, :, 2], params[rows], self.options
             )
             mark_duplicates(x2, codes2)
             settled = ~np.isnan(residual2)
@@ -292,7 +297,7 @@ def _prepared(system: PolynomialSystem, seed: int, tier: str) -> Solver:
             flush=True,
         )
         prepare_first_use(chosen)
-    solver = Solver(chosen, seed)
+    solver = Solver(chosen, seed, exact=system)
     if aside is not None:
         which = "its own kernels" if aside is system else "the kernels every arm of its kind shares"
         report = failed_compile(aside)
