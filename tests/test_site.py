@@ -427,22 +427,32 @@ def browser():
         b.close()
 
 
+class _Tab:
+    """A browser page that visit after visit navigates, as a reader's tab does, with each visit's
+    console errors and requests outside the site: a new page per visit starts a renderer and
+    compiles plotly.js again (about 1 s of a page's 1.3 here)."""
+
+    def __init__(self, browser):
+        self.page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        self.errors, self.outside, self.root = [], [], ""
+        self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
+        self.page.on("pageerror", lambda exc: self.errors.append(str(exc)))
+        self.page.on("request", self._request)
+
+    def _request(self, req):
+        if not req.url.startswith(self.root + "/") and not req.url.startswith("data:"):
+            self.outside.append(req.url)
+
+    def open(self, page_path: Path, site_root: Path):
+        self.errors, self.outside = [], []
+        self.root = site_root.resolve().as_uri()
+        self.page.goto(page_path.resolve().as_uri(), wait_until="load")
+        return self.page, self.errors, self.outside
+
+
 def _open(browser, page_path: Path, site_root: Path):
-    page = browser.new_page(viewport={"width": 1400, "height": 1000})
-    errors, outside = [], []
-    root = site_root.resolve().as_uri()
-    page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    page.on(
-        "request",
-        lambda req: (
-            outside.append(req.url)
-            if not req.url.startswith(root + "/") and not req.url.startswith("data:")
-            else None
-        ),
-    )
-    page.goto(page_path.resolve().as_uri(), wait_until="load")
-    return page, errors, outside
+    """A new page at ``page_path``, its console errors and its requests outside ``site_root``."""
+    return _Tab(browser).open(page_path, site_root)
 
 
 RENDERED = """() => Array.from(document.querySelectorAll('.plotly-graph-div')).map(d =>
@@ -557,9 +567,9 @@ def visits(site, browser):
     """Every page opened once at 1400 px, as a reader would: the tables wider than their column at
     load, then, scrolled through, which plots drew, the WebGL canvases, the console errors and the
     requests outside the site."""
-    out, seen = site["out"], {}
+    out, seen, tab = site["out"], {}, _Tab(browser)
     for path in _pages(out):
-        page, errors, outside = _open(browser, path, out)
+        page, errors, outside = tab.open(path, out)
         cut = page.evaluate(CUT_TABLES)
         _scroll_through(page)  # plots are drawn when scrolled to
         seen[path.name] = dict(
@@ -572,8 +582,25 @@ def visits(site, browser):
             outside=list(outside),
             divs=len(re.findall(r'class="plotly-graph-div"', path.read_text(encoding="utf-8"))),
         )
-        page.close()
+    tab.page.close()
     return seen
+
+
+@pytest.mark.browser
+def test_a_tab_reports_each_visits_own_errors_and_outside_requests(browser, tmp_path):
+    """What ``visits`` relies on: a visit's console errors and requests outside the site are its
+    own, not those of the page the tab showed before."""
+    (tmp_path / "bad.html").write_text(
+        '<img src="https://example.invalid/x.png"><script>throw new Error("broken")</script>'
+    )
+    (tmp_path / "good.html").write_text("<p>fine</p>")
+    tab = _Tab(browser)
+    _, errors, outside = tab.open(tmp_path / "bad.html", tmp_path)
+    tab.page.wait_for_timeout(200)
+    assert any("broken" in e for e in errors) and outside == ["https://example.invalid/x.png"]
+    _, errors, outside = tab.open(tmp_path / "good.html", tmp_path)
+    assert errors == [] and outside == []
+    tab.page.close()
 
 
 @pytest.mark.browser
