@@ -298,6 +298,27 @@ def test_reach_page_is_linked_and_states_w1_both_counts_and_volumes(site):
     assert "coopws reach ur5-pose --voxel 0.3 --orientations 4 --seed 0" in page
 
 
+def test_reach_page_says_how_its_system_was_solved(site):
+    """The map's metadata keeps the system it ran and its start (a UR5: 8 solutions, grown from one
+    witness by monodromy, p* the best of the witness points tried); its page says so."""
+    import json
+
+    from coopws.numerics.pose_systems import pose_system
+    from coopws.numerics.solve import solver_for
+
+    meta = json.loads((site["reach"] / "metadata.json").read_text())
+    (system,) = meta["systems"]
+    solver = solver_for(pose_system(load_robot("ur5-pose")), meta["seed"], long_run=True)
+    st = system["start_stats"]
+    assert system["name"] == solver.system.name and system["start_solutions"] == 8
+    assert st["start_candidate_costs"] == solver.start.stats["start_candidate_costs"]
+    page = _text((site["out"] / "reach-ur5-pose.html").read_text(encoding="utf-8"))
+    assert "Polynomial system" in page and "Start-solve statistics" in page
+    grew = f"grew 8 start solutions from 1 witness solution by {st['monodromy_loops']} monodromy"
+    assert grew in page
+    assert "more random points and kept, as p*, the point whose paths to" in page
+
+
 def test_reach_page_draws_three_slices_of_each_map_and_a_light_3d_view(site):
     out = site["out"]
     html = (out / "reach-ur5-pose.html").read_text(encoding="utf-8")
@@ -1127,8 +1148,8 @@ def test_the_method_page_says_how_p_star_was_chosen(costs, says, params):
     The start statistics' table keeps its numbers, not the costs' list."""
     from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
-    from coopws.report.pages import _system_items
     from coopws.report.site import TEMPLATES
+    from coopws.report.system_items import system_items
 
     class Tables:
         def table(self, headers, rows, **_):
@@ -1141,8 +1162,7 @@ def test_the_method_page_says_how_p_star_was_chosen(costs, says, params):
         "name": "pose:arm", "unknowns": ["c1"], "params": params, "equations": ["c1"],
         "degrees": [2], "total_degree": 2, "start_solutions": 8, "start_stats": stats,
     }  # fmt: skip
-    study = type("Study", (), {"name": "s"})()
-    prose, (headers, rows) = _system_items(Tables(), study, system)
+    prose, (headers, rows) = system_items(Tables(), "s", system)
     assert headers == ["system", "witness", "monodromy loops", "seconds"]
     assert rows == [["pose:arm", "1", "6", "1.2"]]
     env = Environment(loader=FileSystemLoader(str(TEMPLATES)), undefined=StrictUndefined)

@@ -12,13 +12,13 @@ import json
 import pandas as pd
 
 from ..counts.postfailure import Grasp
-from ..numerics.start import PROBE_TARGETS
 from ..study.dataset import Dataset
 from . import figures as F
 from .measure_pages import measures_page
 from .omega_pages import helpers_page, omega_page
 from .records import Page, Prose, Section, slug
 from .robot_pages import index_page, robot_page
+from .system_items import system_items
 
 __all__ = [
     "index_page",
@@ -178,7 +178,7 @@ def method_page(b, s: Dataset) -> Page:
     page.sections.append(
         Section(
             "Polynomial systems",
-            [item for system in m["systems"] for item in _system_items(b, s, system)],
+            [item for system in m["systems"] for item in system_items(b, s.name, system)],
         )
     )
     page.sections.append(Section("Failed paths", _failed_items(b, s)))
@@ -227,74 +227,6 @@ def method_page(b, s: Dataset) -> Page:
         )
     )
     return page
-
-
-def _stat_cell(value) -> str:
-    """A start-solve statistic as the page shows it: counts whole, seconds and means to 3 digits."""
-    return f"{value:.3g}" if isinstance(value, float) else str(value)
-
-
-def _candidates(costs: list | None) -> dict:
-    """The start's choice of p* among witness points (``start._best_start``) for the prose."""
-    if not costs:
-        return {"candidates": 0}
-    reached = [c for c in costs if c is not None]
-    return {
-        "candidates": len(costs),
-        "probes": PROBE_TARGETS,
-        "unreached": len(costs) - len(reached),
-        "first_cost": f"{costs[0]:.3g}",
-        "chosen_cost": f"{min(reached):.3g}",
-        "kept_first": costs[0] == min(reached),
-    }
-
-
-def _system_items(b, s: Dataset, system: dict) -> list:
-    st = system.get("start_stats", {})
-    prose = Prose(
-        "system.html",
-        {
-            **{
-                k: system[k]
-                for k in (
-                    "name",
-                    "unknowns",
-                    "params",
-                    "equations",
-                    "degrees",
-                    "total_degree",
-                    "start_solutions",
-                )
-            },
-            "paths": st.get("paths", "?"),
-            "witness": st.get("witness", 0),
-            "sampled": st.get("sampled", 0),
-            "root_bound": st.get("root_bound", "?"),
-            "loops": st.get("monodromy_loops", "?"),
-            "seconds": f"{st.get('seconds', 0):.3g}",
-            "codes": ", ".join(f"{k}: {v}" for k, v in sorted(st.get("codes", {}).items())),
-            **_candidates(st.get("start_candidate_costs")),
-        },
-    )
-    stats = pd.DataFrame(
-        [
-            {
-                "system": system["name"],
-                **{k: v for k, v in st.items() if not isinstance(v, (dict, list))},
-                **{f"code_{k}": v for k, v in st.get("codes", {}).items()},
-            }
-        ]
-    )
-    return [
-        prose,
-        b.table(
-            [c.replace("_", " ") for c in stats.columns],  # headers that can wrap
-            stats.map(_stat_cell).values.tolist(),  # the data files keep every digit
-            caption="Start-solve statistics",
-            fid=f"{s.name}-start-{slug(system['name'])}",
-            data=stats,
-        ),
-    ]
 
 
 # size: one section: the failed and singular paths of every table, in table order

@@ -1,6 +1,7 @@
 """A page per reachability map of a pose arm (``coopws reach``): |W1| in R^3 × SO(3) with its SE
 in both counts, the reachable and dexterous volumes, slices x = 0, y = 0, z = 0 of the reachability
-index and of the mean postures, a 3D view, the sampling and its failed paths.
+index and of the mean postures, a 3D view, the sampling and its failed paths, the IK system and how
+its start was solved.
 
 A map is a directory with ``metadata.json`` (``"kind": "reach"``) and ``reach.parquet``;
 :func:`load_reach_map` reads it, the site finds it by that kind.
@@ -20,6 +21,7 @@ from ..model.robots import Robot, robot_from_dict
 from . import reach_figures as RF
 from .omega_pages import fmt
 from .records import Link, Page, Prose, Section, slug
+from .system_items import system_items
 
 KIND = "reach"
 
@@ -166,6 +168,11 @@ def reach_page(b, rm: ReachMap) -> Page:
         page.sections.append(Section(f"Slices of the {what}", items, grid=True))
     page.sections.append(Section("3D view", [_view_3d(b, rm, voxel)]))
     page.sections.append(Section("Sampling, failed paths and provenance", _run_items(b, rm)))
+    systems = rm.meta.get("systems", [])  # maps written before the metadata kept the system
+    owner = f"reach-{slug(rm.name)}"
+    items = [item for system in systems for item in system_items(b, owner, system)]
+    if items:
+        page.sections.append(Section("Polynomial system", items))
     return page
 
 

@@ -127,23 +127,26 @@ def _collisions(study: StudyConfig, data: dict, maps_data: dict) -> dict:
 
 def _systems(study: StudyConfig) -> list[dict]:
     """Each distinct arm's IK system and its start solutions, as recorded in the metadata."""
-    systems = []
-    for robot in {study.robot1: study.r1, **dict(zip(study.robot2, study.r2))}.values():
-        solver = solver_for(ik_system(robot), study.seed, long_run=True)
-        system, start = solver.system, solver.start  # the tier the study ran ($COOPWS_KERNELS)
-        systems.append(
-            {
-                "name": system.name,
-                "equations": [str(e) for e in system.equations],
-                "unknowns": [str(u) for u in system.unknowns],
-                "params": [str(p) for p in system.params],
-                "degrees": list(system.degrees),
-                "total_degree": system.total_degree,
-                "start_solutions": start.count,
-                "start_stats": start.stats,
-            }
-        )
-    return systems
+    return [
+        system_record(solver_for(ik_system(robot), study.seed, long_run=True))
+        for robot in {study.robot1: study.r1, **dict(zip(study.robot2, study.r2))}.values()
+    ]
+
+
+def system_record(solver) -> dict:
+    """The metadata's record of the system a run solved with (the tier it ran: $COOPWS_KERNELS)
+    and of its start solutions."""
+    system, start = solver.system, solver.start
+    return {
+        "name": system.name,
+        "equations": [str(e) for e in system.equations],
+        "unknowns": [str(u) for u in system.unknowns],
+        "params": [str(p) for p in system.params],
+        "degrees": list(system.degrees),
+        "total_degree": system.total_degree,
+        "start_solutions": start.count,
+        "start_stats": start.stats,
+    }
 
 
 def _by_table(

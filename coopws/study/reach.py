@@ -41,6 +41,7 @@ from ..model.robots import Robot, robot_to_dict
 from ..numerics.pose_systems import pose_system
 from ..numerics.solve import solver_for
 from ..sourcedigest import source_digest
+from .metadata import system_record
 from .resumable import load_units, run_units
 
 REACH_MODULES = ("study.reach",)  # and its imports: the numerics a map's values come from
@@ -325,6 +326,8 @@ def _finish(config, grid, directory: Path, seconds: float, reused: int) -> None:
     )
     atomic_write(directory / "reach.parquet", lambda tmp: frame.to_parquet(tmp, index=False))
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    # the parent's solver: the one its warm-up made, or (every block reused) the cached start's
+    solver = solver_for(pose_system(config.robot), config.seed, long_run=True)
     metadata = {
         "kind": "reach",
         "robot": robot_to_dict(config.robot),
@@ -341,6 +344,7 @@ def _finish(config, grid, directory: Path, seconds: float, reused: int) -> None:
         "blocks_reused": reused,
         "peak_rss_mb": peak_mb,
         "content": config.content(),
+        "systems": [system_record(solver)],
         "assumptions": (
             "poses sampled per voxel: position uniform in the voxel, orientation uniform (Haar); "
             "m counts every in-limit joint-angle representative, postures one per configuration "
