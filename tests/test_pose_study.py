@@ -165,6 +165,14 @@ def test_the_site_has_the_pose_study_pages(tiny, tmp_path):
     assert "tracked with the sign nearer p*'s" in said
     assert "|Wf|(δ, a, φ) per failure case" in measures and "tiny-pose-pose-wcap" in measures
     assert "The best socket over (ψ, δ, a, φ)" in measures
+    # each distinct arm's system and start (a UR5 and a UR10: 8 solutions each), as solved
+    systems = json.loads((directory / "metadata.json").read_text())["systems"]
+    assert [s["start_solutions"] for s in systems] == [8, 8]
+    assert len({s["name"] for s in systems}) == 2
+    assert said.count("Start-solve statistics") == 2
+    for s in systems:
+        loops = s["start_stats"]["monodromy_loops"]
+        assert f"grew 8 start solutions from 1 witness solution by {loops} monodromy" in said
     overall = pd.read_parquet(out / "data" / "tiny-pose-pose-optimum-overall.parquet")
     pd.testing.assert_frame_equal(overall, table(directory, "optimum_overall"))
     for roll in ("0", "90"):

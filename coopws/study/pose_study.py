@@ -41,7 +41,7 @@ from ..model.robots import robot_to_dict
 from ..numerics.pose_systems import pose_system
 from ..numerics.solve import solver_for
 from .chunks import Checks
-from .metadata import _collisions, _failure_cases, _version
+from .metadata import _collisions, _failure_cases, _version, system_record
 from .pose_config import KIND, PoseStudyConfig
 from .resumable import load_units, run_units
 from .tables import free_integrands, omega_tables, wcap_table, wf_table
@@ -312,6 +312,11 @@ def pose_metadata(
             "robot1": robot_to_dict(config.r1),
             "robot2": [robot_to_dict(r) for r in config.r2],
         },
+        # the parent's solvers (its warm-up's, or the cached starts' when every chunk was reused)
+        "systems": [
+            system_record(solver_for(pose_system(robot), config.seed, long_run=True))
+            for robot in {r.name: r for r in (config.r1, *config.r2)}.values()
+        ],
         "paths": int(data["paths"].sum()),
         "failed_paths": {
             "robot1": int(data["failed1"].sum()),
