@@ -372,3 +372,16 @@ def reach_map_poses(config):
     poses = np.vstack([sample_poses(config, grid, b, v) for b, v in enumerate(every)])
     corners = grid.centres[voxels] - config.voxel / 2
     return poses, poses[:, :3].reshape(voxels.size, config.orientations, 3) - corners[:, None]
+
+
+def same_endpoint_sets(a, b) -> bool:
+    """Every target's successful endpoints are the same points in both results, in any order (to
+    1e-8 relative to each point's size: a far, ill-conditioned endpoint moves with its rounding)."""
+    for t in range(a.x.shape[0]):
+        x, y = a.x[t][a.codes[t] == 0], b.x[t][b.codes[t] == 0]
+        if x.shape != y.shape:
+            return False
+        gap = np.abs(x[:, None] - y[None]).max(axis=2).min(axis=1)
+        if not (gap <= 1e-8 * (1 + np.abs(x).max(axis=1))).all():
+            return False
+    return True

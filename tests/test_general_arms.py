@@ -4,7 +4,11 @@ that are not multiples of 90°, offsets, limits (some wider than 360°), and ran
 import numpy as np
 import pytest
 
-from coopws.model.robot_files import parse_robot
+from coopws.model.robot_files import load_robot, parse_robot
+from coopws.numerics import start
+from coopws.numerics.kernels import kernel_tier, tiered
+from coopws.numerics.solve import Solver
+from coopws.numerics.systems import ik_system
 
 from . import oracle_pieper as oracle
 from . import oracle_pieper_batch as pieper_batch
@@ -17,9 +21,42 @@ from .support import (
     planar_toml,
     random_arm,
     random_limits,
+    same_endpoint_sets,
 )
 
 POINTS_PER_ARM = 1000
+
+
+def test_a_position_arms_probe_points_are_uniform_in_its_box():
+    """The start's probe targets: the points its generator draws first, uniform in the arm's box
+    (the file's box, else ±reach), as a study samples them."""
+    robot = load_robot("puma3")
+    probes = ik_system(robot).probe(np.random.default_rng(3), 40)
+    box = robot.box()
+    expected = np.random.default_rng(3).uniform(box[:, 0], box[:, 1], (40, 3))
+    assert probes.shape == (40, 3) and np.array_equal(probes, expected)
+    assert box[0, 1] >= 0.9  # the PUMA's reach, not a unit cube
+
+
+def test_a_position_arms_start_keeps_the_point_of_the_fewest_steps(monkeypatch):
+    """A random 3R arm: of six points p*, the start keeps the one whose paths to probe points took
+    the fewest steps; at 2000 other points of its box the paths from it take fewer steps than
+    from the first, and end at the same solutions."""
+    rng = np.random.default_rng(21)
+    robot = parse_robot(arm_toml(random_arm(rng), "random3r-start"), "random3r-start.toml")
+    system = tiered(ik_system(robot), kernel_tier())[0]
+    box = robot.box()
+    points = np.random.default_rng(5).uniform(box[:, 0], box[:, 1], (2000, 3))
+    chosen = start.start_solution(system, use_cache=False)
+    costs = chosen.stats["start_candidate_costs"]
+    assert len(costs) == start.START_CANDIDATES
+    monkeypatch.setattr(start, "START_CANDIDATES", 1)
+    first = start.start_solution(system, use_cache=False)
+    assert first.stats["start_candidate_costs"] == costs[:1] and first.count == chosen.count == 4
+    assert not np.array_equal(chosen.p_star, first.p_star)  # this arm's first point is not its best
+    best, plain = (Solver(system, start=s).solve(points) for s in (chosen, first))
+    assert best.steps.mean() < 0.9 * plain.steps.mean()
+    assert same_endpoint_sets(best, plain)
 
 
 @pytest.mark.slow

@@ -27,7 +27,7 @@ from coopws.study.pose_config import parse_pose_study
 from . import oracle_pose as oracle
 from .oracle_pose import NEAR_LIMIT, NEAR_SINGULAR, limit_distance, oracle_solutions, pose_rows
 from .oracle_pose_batch import in_limit_counts, solutions_batch
-from .support import arm_toml, random_arm, run_cli
+from .support import arm_toml, random_arm, run_cli, same_endpoint_sets
 
 
 @pytest.mark.slow
@@ -114,19 +114,6 @@ def test_general_6r_arms_share_one_program_and_right_angles_get_their_own():
     assert len(paths) == 1
     ur5, ur10 = (kernel_path(api.pose_system(load_robot(n))) for n in ("ur5-pose", "ur10-pose"))
     assert ur5 == ur10 and ur5 not in paths
-
-
-def same_endpoint_sets(a, b) -> bool:
-    """Every target's successful endpoints are the same points in both results, in any order (to
-    1e-8 relative to each point's size: a far, ill-conditioned endpoint moves with its rounding)."""
-    for t in range(a.x.shape[0]):
-        x, y = a.x[t][a.codes[t] == 0], b.x[t][b.codes[t] == 0]
-        if x.shape != y.shape:
-            return False
-        gap = np.abs(x[:, None] - y[None]).max(axis=2).min(axis=1)
-        if not (gap <= 1e-8 * (1 + np.abs(x).max(axis=1))).all():
-            return False
-    return True
 
 
 def ur5_and_a_general_6r(seed: int, count: int) -> list:

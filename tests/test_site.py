@@ -1136,16 +1136,18 @@ def test_a_map_marks_real_but_outside_limits_only_where_no_configuration_is_in_l
         (None, None),
         (
             [16.98, 25.18, None, 18.1],
-            "kept, as p*, the point whose paths to 100 real probe poses took",
+            "kept, as p*, the point whose paths to 100 real probe {kind} took",
         ),
         ([25.56, 38.0, 21.17], "21.2, where the first took 25.6"),
     ],
 )
 @pytest.mark.parametrize("params", [["x", "y"], ["x", "qw"]])
-def test_the_method_page_says_how_p_star_was_chosen(costs, says, params):
-    """The system's prose names the start's choice among witness points (``start._best_start``)
-    and, for a quaternion, the sign it is tracked with; nothing of either where there is none.
-    The start statistics' table keeps its numbers, not the costs' list."""
+@pytest.mark.parametrize("grown_from", ["witness", "sampled"])
+def test_the_method_page_says_how_p_star_was_chosen(costs, says, params, grown_from):
+    """The system's prose names the start's choice among points p* (``start._best_start``), for a
+    start grown from a witness (pose arms) or from a sampled configuration (position arms), and,
+    for a quaternion, the sign it is tracked with; nothing of either where there is none. The
+    start statistics' table keeps its numbers, not the costs' list."""
     from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
     from coopws.report.site import TEMPLATES
@@ -1155,7 +1157,9 @@ def test_the_method_page_says_how_p_star_was_chosen(costs, says, params):
         def table(self, headers, rows, **_):
             return headers, rows
 
-    stats = {"witness": 1, "monodromy_loops": 6, "seconds": 1.2}
+    stats = {grown_from: 1, "monodromy_loops": 6, "seconds": 1.2}
+    if grown_from == "sampled":
+        stats["root_bound"] = 8
     if costs is not None:
         stats["start_candidate_costs"] = costs
     system = {
@@ -1163,15 +1167,23 @@ def test_the_method_page_says_how_p_star_was_chosen(costs, says, params):
         "degrees": [2], "total_degree": 2, "start_solutions": 8, "start_stats": stats,
     }  # fmt: skip
     prose, (headers, rows) = system_items(Tables(), "s", system)
-    assert headers == ["system", "witness", "monodromy loops", "seconds"]
-    assert rows == [["pose:arm", "1", "6", "1.2"]]
+    extra = [["root bound"], ["8"]] if grown_from == "sampled" else [[], []]
+    assert headers == ["system", grown_from, "monodromy loops", "seconds", *extra[0]]
+    assert rows == [["pose:arm", "1", "6", "1.2", *extra[1]]]
     env = Environment(loader=FileSystemLoader(str(TEMPLATES)), undefined=StrictUndefined)
     text = " ".join(env.get_template("prose/system.html").render(item=prose).split())
     assert ("nearer p*'s (q and −q" in text) == ("qw" in params)
     if says is None:
         assert "probe" not in text and "more random points" not in text
         return
-    assert says in text
+    kind = (
+        "poses (the tool frames of random joint angles)"
+        if "qw" in params
+        else "points (uniform in the arm's box, as a study samples)"
+    )
+    assert says.format(kind=kind) in text
+    assert ("grew 8 start solutions from 1 witness" in text) == (grown_from == "witness")
+    assert ("moved 1 configuration at random complex angles" in text) == (grown_from == "sampled")
     assert f"moved them to {len(costs) - 1} more random points" in text
     assert ("(1 not reached by every path)" in text) == (None in costs)
     assert ("the first, 17" in text) == (costs[0] == 16.98)

@@ -58,9 +58,9 @@ SAMPLE_TRIES = 5  # sampled configurations to move to p* before the total-degree
 LOOP_OPTIONS = TrackerOptions(
     predictor_tol=1e-6, corrector_tol=1e-8, max_step=0.1, max_steps=4000, cond_max=1e12
 )
-# a system with a probe keeps the best of this many witness points as its p*: on six random 6R arms
-# a first point's paths took 18.5–23.9 steps per path, the best of six 13.6–21.0 (BENCHMARKS.md,
-# session 20)
+# a system with a probe keeps the best of this many points as its p*: on six random 6R arms a first
+# point's paths took 18.5–23.9 steps per path, the best of six 13.6–21.0 (BENCHMARKS.md, session
+# 20); on the PUMA, the planar arm and random 3R arms 9–24 % fewer (session 21)
 START_CANDIDATES, PROBE_TARGETS = 6, 100
 
 
@@ -258,15 +258,19 @@ def _probe_cost(system: PolynomialSystem, p: np.ndarray, solutions: np.ndarray, 
 
 
 def _best_start(system: PolynomialSystem, p_star, solutions, rng: np.random.Generator):
-    """Of p* and START_CANDIDATES - 1 more witness points (the solutions moved to each, all of them
-    regular and distinct), the one of the lowest ``_probe_cost``; and the costs, in order (None:
-    a point the solutions did not all reach)."""
+    """Of p* and START_CANDIDATES - 1 more points of its kind (witness points, else random complex
+    ones; the solutions moved to each, all of them regular and distinct), the one of the lowest
+    ``_probe_cost``; and the costs, in order (None: a point the solutions did not all reach)."""
     probes = system.probe(rng, PROBE_TARGETS)
     best = (_probe_cost(system, p_star, solutions, probes), p_star, solutions)
     costs = [best[0]]
     homotopy = kernels_for(system).param
     for _ in range(START_CANDIDATES - 1):
-        p = system.witness(rng)[0]
+        p = (
+            system.witness(rng)[0]
+            if system.witness is not None
+            else random_point(rng, len(system.params))
+        )
         moved, info = track(homotopy, solutions, np.concatenate([p_star, p])[None, :], LOOP_OPTIONS)
         regular = np.all(info[0, :, 0] == ReturnCode.SUCCESS)
         if not regular or distinct(moved[0]).size < solutions.shape[0]:
@@ -367,9 +371,9 @@ def _solve_start(system: PolynomialSystem, seed: int) -> StartSolution:
             merged = np.vstack([solutions, found])
             solutions = merged[distinct(merged)]
             stats.update(total_degree_stats, witness_short_of=expected)
-        if system.probe is not None:
-            p_star, solutions, candidate_stats = _best_start(system, p_star, solutions, rng)
-            stats.update(candidate_stats)
+    if system.probe is not None:
+        p_star, solutions, candidate_stats = _best_start(system, p_star, solutions, rng)
+        stats.update(candidate_stats)
     stats.update(loop_stats, seconds=time.perf_counter() - began)
     stats["solutions"] = int(solutions.shape[0])
     return StartSolution(system.digest, seed, p_star, solutions, stats)

@@ -94,9 +94,9 @@ class PolynomialSystem:
         (a quaternion: q and −q give the same equations): ``align_even_params`` turns a target's
         block to the sign nearer the path's start, a shorter path to the same solutions.
     probe : callable or None
-        ``probe(rng, count)`` -> (count, p) real parameter rows the system has real solutions at:
-        the start solve keeps, of several witness points, the one whose paths to them take the
-        fewest steps (``start.START_CANDIDATES``).
+        ``probe(rng, count)`` -> (count, p) real parameter rows such as the system is solved at:
+        the start solve keeps, of several points p*, the one whose paths to them take the fewest
+        steps (``start.START_CANDIDATES``).
     """
 
     name: str
@@ -253,6 +253,7 @@ def ik_system(robot: Robot, shared: bool = False) -> PolynomialSystem:
         shared=None if shared else partial(ik_system, robot, shared=True),
         sample=partial(position_sample, robot),
         root_bound=_root_bound(robot),
+        probe=partial(position_probe, robot),
         expanded=shared,
     )
 
@@ -292,6 +293,15 @@ def position_sample(robot: Robot, rng: np.random.Generator) -> tuple[np.ndarray,
     c, s = random_complex_angles(rng, robot.n)
     point = robot.task_point_cs(list(c), list(s))
     return np.array(point[: robot.dim], dtype=complex), np.column_stack([c, s]).ravel()
+
+
+def position_probe(robot: Robot, rng: np.random.Generator, count: int) -> np.ndarray:
+    """(count, dim) task points uniform in the arm's box, as a study samples them (most of them out
+    of reach: paths to complex solutions are most of a study's). On eight arms the p* they chose
+    took 16–33 % fewer steps per path than the first point; probes within reach chose one 0–23 %
+    better (BENCHMARKS.md, session 21)."""
+    box = robot.box()
+    return rng.uniform(box[:, 0], box[:, 1], (count, robot.dim))
 
 
 @cache
