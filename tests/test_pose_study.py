@@ -168,7 +168,9 @@ def test_the_site_has_the_pose_study_pages(tiny, tmp_path):
     # each distinct arm's system and start (a UR5 and a UR10: 8 solutions each), as solved
     systems = json.loads((directory / "metadata.json").read_text())["systems"]
     assert [s["start_solutions"] for s in systems] == [8, 8]
-    assert len({s["name"] for s in systems}) == 2
+    own = [api.pose_system(api.load_robot(name)) for name in ("ur5-pose", "ur10-pose")]
+    assert [s["equations"] for s in systems] == [[str(e) for e in o.equations] for o in own]
+    assert [s["degrees"] for s in systems] == [[3] * 6 + [2] * 6] * 2
     assert said.count("Start-solve statistics") == 2
     for s in systems:
         loops = s["start_stats"]["monodromy_loops"]

@@ -60,7 +60,7 @@ LOOP_OPTIONS = TrackerOptions(
 )
 # a system with a probe keeps the best of this many points as its p*: on six random 6R arms a first
 # point's paths took 18.5–23.9 steps per path, the best of six 13.6–21.0 (BENCHMARKS.md, session
-# 20); on the PUMA, the planar arm and random 3R arms 9–24 % fewer (session 21)
+# 20); on eight position arms, probed as their studies sample, 16–33 % fewer (session 21)
 START_CANDIDATES, PROBE_TARGETS = 6, 100
 
 

@@ -134,9 +134,10 @@ def _systems(study: StudyConfig) -> list[dict]:
 
 
 def system_record(solver) -> dict:
-    """The metadata's record of the system a run solved with (the tier it ran: $COOPWS_KERNELS)
-    and of its start solutions."""
-    system, start = solver.system, solver.start
+    """The metadata's record of a run's system and its start solutions: the arm's own equations,
+    whichever tier ran ($COOPWS_KERNELS; the shared tier's are the same with every number a
+    coefficient, and sympy took 108 s for a 6R arm's degrees in that form, 0.3 s in this)."""
+    system, start = solver.exact, solver.start
     return {
         "name": system.name,
         "equations": [str(e) for e in system.equations],
