@@ -189,6 +189,21 @@ def test_the_site_has_the_pose_study_pages(tiny, tmp_path):
     pd.testing.assert_frame_equal(wf, table(directory, "wf"), check_dtype=False)
 
 
+def test_a_study_written_before_studies_kept_their_systems_still_has_its_pages(tiny, tmp_path):
+    """A pose study whose metadata has no "systems" (written by an older coopws): its measures
+    page, without the systems' section."""
+    import shutil
+
+    _, directory = tiny
+    old = tmp_path / directory.name
+    shutil.copytree(directory, old)
+    meta = json.loads((old / "metadata.json").read_text())
+    del meta["systems"]
+    (old / "metadata.json").write_text(json.dumps(meta))
+    measures = (build_site([old], tmp_path / "public") / "tiny-pose-pose-measures.html").read_text()
+    assert "The best socket over" in measures and "Start-solve statistics" not in measures
+
+
 @pytest.mark.parametrize(
     "change, field",
     [

@@ -319,6 +319,20 @@ def test_reach_page_says_how_its_system_was_solved(site):
     assert "more random points and kept, as p*, the point whose paths to" in page
 
 
+def test_a_map_written_before_maps_kept_their_system_still_has_its_page(site, tmp_path):
+    """A map whose metadata has no "systems" (written by an older coopws): its page, without the
+    system's section."""
+    import json
+
+    old = tmp_path / site["reach"].name
+    shutil.copytree(site["reach"], old)
+    meta = json.loads((old / "metadata.json").read_text())
+    del meta["systems"]
+    (old / "metadata.json").write_text(json.dumps(meta))
+    page = _text((build_site([old], tmp_path / "public") / "reach-ur5-pose.html").read_text())
+    assert "reachability map" in page and "Start-solve statistics" not in page
+
+
 def test_reach_page_draws_three_slices_of_each_map_and_a_light_3d_view(site):
     out = site["out"]
     html = (out / "reach-ur5-pose.html").read_text(encoding="utf-8")
@@ -1179,7 +1193,7 @@ def test_the_method_page_says_how_p_star_was_chosen(costs, says, params, grown_f
     kind = (
         "poses (the tool frames of random joint angles)"
         if "qw" in params
-        else "points (uniform in the arm's box, as a study samples)"
+        else "points (uniform in the arm's box, its studies' default sampling box)"
     )
     assert says.format(kind=kind) in text
     assert ("grew 8 start solutions from 1 witness" in text) == (grown_from == "witness")

@@ -296,10 +296,10 @@ def position_sample(robot: Robot, rng: np.random.Generator) -> tuple[np.ndarray,
 
 
 def position_probe(robot: Robot, rng: np.random.Generator, count: int) -> np.ndarray:
-    """(count, dim) task points uniform in the arm's box, as a study samples them (most of them out
-    of reach: paths to complex solutions are most of a study's). On eight arms the p* they chose
-    took 16–33 % fewer steps per path than the first point; probes within reach chose one 0–23 %
-    better (BENCHMARKS.md, session 21)."""
+    """(count, dim) task points uniform in the arm's box, its studies' default sampling box (most
+    out of reach: paths to complex solutions are most of a study's). On eight arms the p* they
+    chose took 16–33 % fewer steps per path than the first point; probes within reach chose one
+    0–23 % better (BENCHMARKS.md, session 21)."""
     box = robot.box()
     return rng.uniform(box[:, 0], box[:, 1], (count, robot.dim))
 

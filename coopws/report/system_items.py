@@ -15,7 +15,7 @@ def _stat_cell(value) -> str:
 
 
 def _candidates(costs: list | None) -> dict:
-    """The start's choice of p* among witness points (``start._best_start``) for the prose."""
+    """The start's choice of p* among its candidate points (``start._best_start``) for the prose."""
     if not costs:
         return {"candidates": 0}
     reached = [c for c in costs if c is not None]

@@ -312,7 +312,8 @@ def pose_metadata(
             "robot1": robot_to_dict(config.r1),
             "robot2": [robot_to_dict(r) for r in config.r2],
         },
-        # the parent's solvers (its warm-up's, or the cached starts' when every chunk was reused)
+        # the parent's solvers: its warm-up's; on a Dask run, or with every chunk reused, made here
+        # (this machine's caches, else a first use: kernels compiled, the start solved)
         "systems": [
             system_record(solver_for(pose_system(robot), config.seed, long_run=True))
             for robot in {r.name: r for r in (config.r1, *config.r2)}.values()

@@ -326,7 +326,8 @@ def _finish(config, grid, directory: Path, seconds: float, reused: int) -> None:
     )
     atomic_write(directory / "reach.parquet", lambda tmp: frame.to_parquet(tmp, index=False))
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    # the parent's solver: the one its warm-up made, or (every block reused) the cached start's
+    # the parent's solver: its warm-up's; on a Dask run, or with every block reused, made here
+    # (this machine's caches, else a first use: kernels compiled, the start solved)
     solver = solver_for(pose_system(config.robot), config.seed, long_run=True)
     metadata = {
         "kind": "reach",
