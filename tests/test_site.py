@@ -314,6 +314,9 @@ def test_reach_page_says_how_its_system_was_solved(site):
     assert st["start_candidate_costs"] == solver.start.stats["start_candidate_costs"]
     page = _text((site["out"] / "reach-ur5-pose.html").read_text(encoding="utf-8"))
     assert "Polynomial system" in page and "Start-solve statistics" in page
+    own = pose_system(load_robot("ur5-pose"))  # its equations name the arm's numbers k_0, k_1, …
+    assert own.coefficients and system["coefficients"] == dict(own.coefficients)
+    assert f"The arm's numbers in them: {own.coefficients[0][0]} = " in page
     grew = f"grew 8 start solutions from 1 witness solution by {st['monodromy_loops']} monodromy"
     assert grew in page
     assert "more random points and kept, as p*, the point whose paths to" in page
@@ -1162,9 +1165,7 @@ def test_the_method_page_says_how_p_star_was_chosen(costs, says, params, grown_f
     start grown from a witness (pose arms) or from a sampled configuration (position arms), and,
     for a quaternion, the sign it is tracked with; nothing of either where there is none. The
     start statistics' table keeps its numbers, not the costs' list."""
-    from jinja2 import Environment, FileSystemLoader, StrictUndefined
-
-    from coopws.report.site import TEMPLATES
+    from coopws.report.site import template_environment
     from coopws.report.system_items import system_items
 
     class Tables:
@@ -1184,8 +1185,9 @@ def test_the_method_page_says_how_p_star_was_chosen(costs, says, params, grown_f
     extra = [["root bound"], ["8"]] if grown_from == "sampled" else [[], []]
     assert headers == ["system", grown_from, "monodromy loops", "seconds", *extra[0]]
     assert rows == [["pose:arm", "1", "6", "1.2", *extra[1]]]
-    env = Environment(loader=FileSystemLoader(str(TEMPLATES)), undefined=StrictUndefined)
-    text = " ".join(env.get_template("prose/system.html").render(item=prose).split())
+    text = " ".join(
+        template_environment().get_template("prose/system.html").render(item=prose).split()
+    )
     assert ("nearer p*'s (q and −q" in text) == ("qw" in params)
     if says is None:
         assert "probe" not in text and "more random points" not in text

@@ -174,22 +174,27 @@ def heavy_note(page, size: int) -> str:
     )
 
 
+def template_environment():
+    """The site's jinja2 environment: its templates, autoescaped, block tags' lines trimmed."""
+    from jinja2 import Environment, FileSystemLoader, StrictUndefined
+
+    return Environment(
+        loader=FileSystemLoader(str(TEMPLATES)),
+        autoescape=True,
+        undefined=StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+    )
+
+
 class Builder:
     """Writes pages and their figures' data into ``out``; the content is from ``report.pages``."""
 
     def __init__(self, studies: list[Dataset], out: Path, maps: list[ReachMap] = (), poses=()):
-        from jinja2 import Environment, FileSystemLoader, StrictUndefined
-
         self.studies, self.maps, self.out = studies, list(maps), Path(out)
         self.poses = list(poses)  # the pose fault-tolerance studies
-        self.env = Environment(
-            loader=FileSystemLoader(str(TEMPLATES)),
-            autoescape=True,
-            undefined=StrictUndefined,
-            trim_blocks=True,
-            lstrip_blocks=True,
-            keep_trailing_newline=True,
-        )
+        self.env = template_environment()
         self.versions = build_versions()
         self.models = {}
         for s in studies:

@@ -55,6 +55,9 @@ def system_items(b, owner: str, system: dict) -> list:
             "loops": st.get("monodromy_loops", "?"),
             "seconds": f"{st.get('seconds', 0):.3g}",
             "codes": ", ".join(f"{k}: {v}" for k, v in sorted(st.get("codes", {}).items())),
+            "coefficients": ", ".join(
+                f"{k} = {v:.6g}" for k, v in system.get("coefficients", {}).items()
+            ),
             **_candidates(st.get("start_candidate_costs")),
         },
     )

@@ -143,6 +143,7 @@ def system_record(solver) -> dict:
         "equations": [str(e) for e in system.equations],
         "unknowns": [str(u) for u in system.unknowns],
         "params": [str(p) for p in system.params],
+        "coefficients": dict(system.coefficients),  # the arm's numbers the equations name
         "degrees": list(system.degrees),
         "total_degree": system.total_degree,
         "start_solutions": start.count,
