@@ -297,13 +297,15 @@ def test_a_first_uses_helper_starts_on_the_lane_tracker_before_the_kernel_module
 
     monkeypatch.setenv("COOPWS_CACHE", str(tmp_path))
     monkeypatch.setattr(first_use, "LANE_TRACKER", "a module this process has not loaded")
-    probe = tmp_path / "probe.txt"
+    probe, draft = tmp_path / "probe.txt", tmp_path / "probe.draft"
+    # written whole, then renamed: this process stops the helper once the probe exists
     monkeypatch.setattr(
         first_use,
         "_COMPILE_FOR_START",
         "import os, sys; before = os.path.exists(sys.argv[1]); print('lanes', flush=True); "
         "line = sys.stdin.readline().strip(); "
-        f"open({str(probe)!r}, 'w').write(f'{{before}} {{line}} {{os.path.exists(sys.argv[1])}}')",
+        f"open({str(draft)!r}, 'w').write(f'{{before}} {{line}} {{os.path.exists(sys.argv[1])}}'); "
+        f"os.replace({str(draft)!r}, {str(probe)!r})",
     )
 
     def kernels_for(system):
