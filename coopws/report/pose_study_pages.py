@@ -34,7 +34,7 @@ from .omega_pages import (
     optimum_cells,
 )
 from .records import Link, Page, Prose, Section, slug
-from .system_items import system_items
+from .system_items import systems_section
 
 
 @dataclass(frozen=True)
@@ -217,10 +217,9 @@ def measures_page(b, ps: PoseStudy) -> Page:
     )
     page.sections.append(_wf_section(b, ps))
     page.sections.append(_overall_section(b, ps))
-    systems = m.get("systems", [])  # datasets written before the metadata kept the systems
-    items = [item for system in systems for item in system_items(b, ps.name, system)]
-    if items:
-        page.sections.append(Section("Polynomial systems", items))
+    systems = systems_section(b, ps.name, m, "Polynomial systems")
+    if systems is not None:
+        page.sections.append(systems)
     return page
 
 

@@ -21,7 +21,7 @@ from ..model.robots import Robot, robot_from_dict
 from . import reach_figures as RF
 from .omega_pages import fmt
 from .records import Link, Page, Prose, Section, slug
-from .system_items import system_items
+from .system_items import systems_section
 
 KIND = "reach"
 
@@ -168,11 +168,9 @@ def reach_page(b, rm: ReachMap) -> Page:
         page.sections.append(Section(f"Slices of the {what}", items, grid=True))
     page.sections.append(Section("3D view", [_view_3d(b, rm, voxel)]))
     page.sections.append(Section("Sampling, failed paths and provenance", _run_items(b, rm)))
-    systems = rm.meta.get("systems", [])  # maps written before the metadata kept the system
-    owner = f"reach-{slug(rm.name)}"
-    items = [item for system in systems for item in system_items(b, owner, system)]
-    if items:
-        page.sections.append(Section("Polynomial system", items))
+    systems = systems_section(b, f"reach-{slug(rm.name)}", rm.meta, "Polynomial system")
+    if systems is not None:
+        page.sections.append(systems)
     return page
 
 

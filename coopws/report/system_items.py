@@ -6,7 +6,7 @@ from __future__ import annotations
 import pandas as pd
 
 from ..numerics.start import PROBE_TARGETS
-from .records import Prose, slug
+from .records import Prose, Section, slug
 
 
 def _stat_cell(value) -> str:
@@ -80,3 +80,10 @@ def system_items(b, owner: str, system: dict) -> list:
             data=stats,
         ),
     ]
+
+
+def systems_section(b, owner: str, meta: dict, title: str) -> Section | None:
+    """The section of a map's or pose study's systems, or None for one written before its metadata
+    kept them."""
+    items = [item for system in meta.get("systems", []) for item in system_items(b, owner, system)]
+    return Section(title, items) if items else None
