@@ -220,11 +220,10 @@ def _unrolled_endpoint(
 ) -> tuple[str, list]:
     """endpoint: H, and cond_1(Hx) from n unit solves with a fresh unrolled factorisation (in
     lanes, the one ``{prefix}_lanes_factor`` leaves in F). In lanes H goes to the velocity rows and
-    the condition number to the result row, and the unit solves are written out one after another
-    (a loop inside the lane loop would not vectorise); both do the same operations on the same
-    values. Beyond ``UNROLLED_UNIT_SOLVES`` unknowns they loop (``_looped_lane_endpoint``): the
-    unrolled solves' code grows as n^3 and its compilation with it (43 s of a pose system's first
-    use), for a step that runs once per path."""
+    the condition number to the result row, and the unit solves loop over the columns around the
+    lanes' loop (``_looped_lane_endpoint``); both do the same operations on the same values. Written
+    out, the solves' code grows as n^3 and its compilation with it (43 s of a pose system's first
+    use, a third of a 3R's endpoint), for a step that runs once per path."""
     n = len(parts.H)
     la = UnrolledLU(n, pairs, u.zeros)
     la.factor()
@@ -238,13 +237,6 @@ def _unrolled_endpoint(
     )
     endpoint += _anorm(n, u.zeros) + ([] if mem.lanes else la.lines) + ["    inv_norm = 0.0"]
     la.lines = []
-    if mem.lanes and n <= UNROLLED_UNIT_SOLVES:
-        for j in range(n):
-            endpoint += [f"    e_{i} = {'1.0 + 0j' if i == j else '0j'}" for i in range(n)]
-            column = la.solve([f"e_{i}" for i in range(n)], "e")
-            endpoint += la.lines + [_column_norm(la, column)]
-            la.lines = []
-        return "LANE_SIG", _lane_endpoint(prefix, mem, endpoint)
     column = la.solve([f"e_{i}" for i in range(n)], "e")
     unit = [f"    e_{i} = select(j == {i}, 1.0 + 0j, 0j)" for i in range(n)]
     if mem.lanes:
@@ -254,11 +246,6 @@ def _unrolled_endpoint(
     )
     endpoint += ["    return anorm * inv_norm if ok else np.inf"]
     return "ENDPOINT_SIG", [f"def {prefix}_endpoint(xv, t, data, H, F):"] + endpoint
-
-
-def _lane_endpoint(prefix, mem, body):
-    lines = body + mem.result("select(ok, anorm * inv_norm, np.inf)")
-    return _after(f"{prefix}_lanes_factor", mem.function(f"{prefix}_lanes_endpoint", "", lines))
 
 
 def _looped_lane_endpoint(prefix, mem, parts, u, first, unit, la, column):
@@ -343,7 +330,6 @@ def _dense_source(parts: Parts, prefix: str, full: list, zeros: set) -> list[tup
 
 # the unrolled factorisation's code grows as m^3 (m = n - pairs); beyond this, loops compile faster
 UNROLL_MAX = 7
-UNROLLED_UNIT_SOLVES = 6
 
 
 def _homotopy_source(parts: Parts, prefix: str, pairs: int) -> list[str]:
