@@ -151,6 +151,29 @@ def test_precompute_cli_bad_input(tmp_path):
     assert not out.exists()  # nothing half-written, not even the directory
 
 
+def test_a_scheduler_address_nothing_listens_at_is_refused_before_the_client_waits(monkeypatch):
+    import socket
+
+    import dask.distributed
+
+    from coopws.study import run
+
+    with socket.socket() as probe:  # a port just freed: nothing listens there
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    clients = []
+    monkeypatch.setattr(dask.distributed, "Client", lambda *a, **k: clients.append(a))
+    with pytest.raises(InputError, match="--scheduler.*ConnectionRefusedError"):
+        run.connect(f"tcp://127.0.0.1:{port}", None)
+    assert clients == []  # the client, which retries for its timeout, never started
+    with socket.socket() as listening:
+        listening.bind(("127.0.0.1", 0))
+        listening.listen()
+        address = f"tcp://127.0.0.1:{listening.getsockname()[1]}"
+        run.connect(address, None)
+    assert clients == [(address,)]
+
+
 def _omega_by_samples(lam, wf, gap, volume, replicate):
     """The oracle: Ω_λ formed per sample, its estimates and ties by numpy's mean and std
     directly."""

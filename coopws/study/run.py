@@ -13,6 +13,7 @@ import itertools
 import logging
 import os
 import shutil
+import socket
 import sys
 import time
 from collections import deque
@@ -30,6 +31,8 @@ from ..numerics.systems import ik_system
 from .chunks import COMPUTE, stack
 from .config import StudyConfig, map_grids, sample_points
 from .metadata import write_dataset
+
+DASK_PORT = 8786  # a scheduler address without a port means dask's default
 
 
 def units(study: StudyConfig) -> list[tuple[str, int, np.ndarray]]:
@@ -228,6 +231,7 @@ def connect(scheduler: str, workers: int | None):
         )
         return Client(cluster), cluster
     try:
+        _refuses_at_once(scheduler)
         client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError(
@@ -237,6 +241,17 @@ def connect(scheduler: str, workers: int | None):
     for handler in logging.getLogger("distributed").handlers:
         handler.setLevel(logging.CRITICAL)
     return client, None
+
+
+def _refuses_at_once(scheduler: str) -> None:
+    """Raise OSError where nothing listens at a TCP scheduler address: the client would retry a
+    refused connection for its whole timeout."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, location = parse_address(scheduler)
+    if scheme in ("tcp", "tls"):
+        with socket.create_connection(parse_host_port(location, DASK_PORT), timeout=10.0):
+            pass
 
 
 def _run_dask(client, cluster, study, todo, store, directory) -> None:
