@@ -37,7 +37,7 @@ SYSTEMS = {
     "puma coupled tool": lambda: coupled_system(PUMA, "tool", PUMA, 180.0),
     "general 3R": lambda: ik_system(_general_arm(5)),
 }
-# the steps test also takes a pose system: 12 unknowns, whose endpoint loops over its unit solves
+# the steps test also takes a pose system (12 unknowns, 6 pairs), the largest the lanes run
 STEP_SYSTEMS = {**SYSTEMS, "ur5 pose": lambda: pose_system(load_robot("ur5-pose"))}
 
 

@@ -1,4 +1,5 @@
 import json
+import logging
 import os
 import shutil
 import signal
@@ -163,8 +164,11 @@ def test_a_scheduler_address_nothing_listens_at_is_refused_before_the_client_wai
         port = probe.getsockname()[1]
     clients = []
     monkeypatch.setattr(dask.distributed, "Client", lambda *a, **k: clients.append(a))
+    monkeypatch.setattr(logging.getLogger("distributed"), "handlers", [])  # connect quiets them
     with pytest.raises(InputError, match="--scheduler.*ConnectionRefusedError"):
         run.connect(f"tcp://127.0.0.1:{port}", None)
+    with pytest.raises(InputError, match="missing port number"):
+        run.connect("tcp://127.0.0.1", None)
     assert clients == []  # the client, which retries for its timeout, never started
     with socket.socket() as listening:
         listening.bind(("127.0.0.1", 0))

@@ -5,6 +5,7 @@ import pytest
 import sympy as sp
 
 from coopws.model.robot_files import load_robot
+from coopws.numerics.kernel_runtime import factorisation_size
 from coopws.numerics.kernels import kernels_for
 from coopws.numerics.systems import coupled_system, ik_system
 
@@ -96,6 +97,30 @@ def _check_steps(homotopy, x, t, data, H, Jx, Ht):
     cond = homotopy.endpoint(x, t, data, out, fact)
     np.testing.assert_allclose(out, H, rtol=1e-12, atol=1e-12)
     assert cond == pytest.approx(np.linalg.cond(Jx, 1), rel=1e-8)
+
+
+def test_the_endpoint_is_cond_1_wherever_the_largest_column_of_the_inverse_is():
+    """cond_1(Hx) = |Hx|_1 |Hx^-1|_1, the second the largest column sum of Hx^-1: checked at points
+    where each column in turn is the largest (a unit solve skipped passes where its column is not;
+    the lanes' endpoint is the scalar one's, tests/test_lanes.py)."""
+    system = ik_system(load_robot("puma3"))
+    homotopy = kernels_for(system).param
+    names = list(system.unknowns) + list(system.params)
+    jacobian = sp.lambdify(names, sp.Matrix(system.equations).jacobian(system.unknowns))
+    rng = np.random.default_rng(8)
+    n, npar = system.n, len(system.params)
+    H, F = np.empty(n, complex), np.empty(factorisation_size(n), complex)
+    largest = set()
+    for _ in range(40):
+        x = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+        p0 = rng.standard_normal(npar) + 1j * rng.standard_normal(npar)
+        p1, t = rng.standard_normal(npar), rng.uniform()
+        Jx = np.array(jacobian(*x, *((1 - t) * p0 + t * p1)), dtype=complex)
+        data = homotopy.rows(np.concatenate([p0, p1]))[0]
+        cond = homotopy.steps.endpoint(x, t, data, H, F)
+        assert cond == pytest.approx(np.linalg.cond(Jx, 1), rel=1e-8)
+        largest.add(int(np.abs(np.linalg.inv(Jx)).sum(axis=0).argmax()))
+    assert largest == set(range(n))
 
 
 def test_generated_kernels_match_sympy():

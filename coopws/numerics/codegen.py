@@ -221,9 +221,9 @@ def _unrolled_endpoint(
     """endpoint: H, and cond_1(Hx) from n unit solves with a fresh unrolled factorisation (in
     lanes, the one ``{prefix}_lanes_factor`` leaves in F). In lanes H goes to the velocity rows and
     the condition number to the result row, and the unit solves loop over the columns around the
-    lanes' loop (``_looped_lane_endpoint``); both do the same operations on the same values. Written
+    lanes' loop (``_lane_endpoint``); both do the same operations on the same values. Written
     out, the solves' code grows as n^3 and its compilation with it (43 s of a pose system's first
-    use, a third of a 3R's endpoint), for a step that runs once per path."""
+    use, a third of a 3R's endpoint compile), for a step that runs once per path."""
     n = len(parts.H)
     la = UnrolledLU(n, pairs, u.zeros)
     la.factor()
@@ -235,12 +235,13 @@ def _unrolled_endpoint(
     endpoint += _store_values(
         mem, "vel" if mem.lanes else "H", [f"H_{i}" for i in range(n)], u.zeros
     )
-    endpoint += _anorm(n, u.zeros) + ([] if mem.lanes else la.lines) + ["    inv_norm = 0.0"]
+    # a lane's inv_norm waits in a spare slot (``_lane_endpoint``)
+    endpoint += _anorm(n, u.zeros) + ([] if mem.lanes else la.lines + ["    inv_norm = 0.0"])
     la.lines = []
     column = la.solve([f"e_{i}" for i in range(n)], "e")
     unit = [f"    e_{i} = select(j == {i}, 1.0 + 0j, 0j)" for i in range(n)]
     if mem.lanes:
-        return "LANE_SIG", _looped_lane_endpoint(prefix, mem, parts, u, endpoint, unit, la, column)
+        return "LANE_SIG", _lane_endpoint(prefix, mem, parts, u, endpoint, unit, la, column)
     endpoint += [f"    for j in range({n}):"] + indented(
         unit + la.lines + [_column_norm(la, column)]
     )
@@ -248,7 +249,7 @@ def _unrolled_endpoint(
     return "ENDPOINT_SIG", [f"def {prefix}_endpoint(xv, t, data, H, F):"] + endpoint
 
 
-def _looped_lane_endpoint(prefix, mem, parts, u, first, unit, la, column):
+def _lane_endpoint(prefix, mem, parts, u, first, unit, la, column):
     """The lane endpoint with the unit solves in a loop over the columns around the lanes' loop, so
     that the lanes still vectorise; each lane's anorm and inv_norm wait in spare slots
     (``Memory.spare``), and each lane does the scalar step's operations in its order."""

@@ -32,8 +32,6 @@ from .chunks import COMPUTE, stack
 from .config import StudyConfig, map_grids, sample_points
 from .metadata import write_dataset
 
-DASK_PORT = 8786  # a scheduler address without a port means dask's default
-
 
 def units(study: StudyConfig) -> list[tuple[str, int, np.ndarray]]:
     """(kind, index, points (T, dim)) for every work unit, in a fixed order."""
@@ -234,9 +232,10 @@ def connect(scheduler: str, workers: int | None):
         _refuses_at_once(scheduler)
         client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
-        raise InputError(
-            "--scheduler", scheduler, f"cannot reach the Dask scheduler ({exc.__class__.__name__})"
-        ) from None
+        why = " ".join(str(exc).split())  # one line
+        kind = f"{exc.__class__.__name__}: {why}" if why else exc.__class__.__name__
+        problem = f"cannot reach the Dask scheduler ({kind})"
+        raise InputError("--scheduler", scheduler, problem) from None
     # a lost scheduler is reported by one line (RunFault), not by the client's logged tracebacks
     for handler in logging.getLogger("distributed").handlers:
         handler.setLevel(logging.CRITICAL)
@@ -244,13 +243,14 @@ def connect(scheduler: str, workers: int | None):
 
 
 def _refuses_at_once(scheduler: str) -> None:
-    """Raise OSError where nothing listens at a TCP scheduler address: the client would retry a
-    refused connection for its whole timeout."""
+    """Raise OSError at once where nothing listens at a tcp:// address (ValueError for one without
+    a port, as the client would): the client retries a refused connection for its whole timeout.
+    A tls:// address is left to the client (a probe would log a failed handshake there)."""
     from distributed.comm.addressing import parse_address, parse_host_port
 
     scheme, location = parse_address(scheduler)
-    if scheme in ("tcp", "tls"):
-        with socket.create_connection(parse_host_port(location, DASK_PORT), timeout=10.0):
+    if scheme == "tcp":
+        with socket.create_connection(parse_host_port(location), timeout=10.0):
             pass
 
 
