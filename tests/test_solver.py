@@ -220,10 +220,9 @@ def test_presets_agree():
 
 def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_path):
     """Every cache empty (numba's too): a first use compiles the parameter homotopy's kernels (some
-    of them) in this process, the lane tracker and the first answer's passes (duplicates, realness,
-    joint limits) in the helper process (here they come from the cache: this process waits for
-    them), and neither the scalar tracker nor a total-degree kernel (the start reaches its root
-    bound by monodromy); a second run compiles nothing."""
+    of them) in this process, the lane tracker in the helper process (here it comes from the cache:
+    this process waits for it), and neither the scalar tracker nor a total-degree kernel (the start
+    reaches its root bound by monodromy); a second run compiles nothing."""
     script = textwrap.dedent("""
         import json, numpy as np
         from coopws import api
@@ -236,11 +235,11 @@ def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_
         from coopws.numerics import lanes
         k = kernels_for(ik_system(robot))
         groups = {
-            "aside": [lanes.track_lanes_range, lanes.track_lanes, lanes.refine_lanes_range,
-                      multiplicity._imag_and_modulus, multiplicity._representatives,
-                      solve._mark_duplicates],
+            "aside": [lanes.track_lanes_range, lanes.track_lanes, lanes.refine_lanes_range],
             "here": list(k.param.steps.lanes),
-            "rest": [tracker.refine_range, *k.param.steps[:3], *k.total_degree.steps[:3]],
+            "rest": [tracker.refine_range, multiplicity._imag_and_modulus,
+                     multiplicity._representatives, solve._mark_duplicates, *k.param.steps[:3],
+                     *k.total_degree.steps[:3]],
         }
         misses = {g: [sum(f.stats.cache_misses.values()) for f in fns]
                   for g, fns in groups.items()}
@@ -258,7 +257,7 @@ def test_second_run_compiles_nothing_and_a_first_use_splits_its_compilation(tmp_
         for _ in range(2)
     )
     assert all(v == 0 for misses in second.values() for v in misses)
-    assert first["aside"] == [0] * 6
+    assert first["aside"] == [0] * 3
     assert sum(first["here"]) > 0 and first["compiled_unused"] == [0] * 4
 
 

@@ -15,7 +15,6 @@ import numpy as np
 
 from ..model.poses import pose_errors
 from ..model.robots import Robot
-from ..numerics.first_use import compile_with_first_use
 from ..numerics.solve import SolveResult
 from ..numerics.threads import TARGET_GRAIN, over_ranges
 from ..numerics.tracker import ReturnCode
@@ -46,19 +45,6 @@ def realness(x: np.ndarray, tol: float = REAL_TOL) -> tuple[np.ndarray, np.ndarr
     imag, modulus = np.empty(x.shape[:2]), np.empty(x.shape[:2])
     over_ranges(_imag_and_modulus, x.shape[0], x, imag, modulus, grain=TARGET_GRAIN)
     return imag <= tol * np.maximum(1.0, modulus), imag
-
-
-def compile_first_answer() -> None:
-    """Compile into numba's cache the realness and joint-limit passes as a single arm's counts run
-    them (a first use's helper, ``first_use.FIRST_ANSWER_PASSES``)."""
-    realness(np.zeros((1, 1, 2), complex))
-    q = np.zeros((1, 1, 1))
-    limits, continuous = np.zeros(1), np.zeros(1, np.bool_)
-    weight = np.empty((1, 1), np.int64)
-    over_ranges(_representatives, 1, q, limits, limits.copy(), continuous, weight, np.empty_like(q))
-
-
-compile_with_first_use(__name__)
 
 
 def beyond_reach(robot: Robot, points) -> np.ndarray:

@@ -20,39 +20,26 @@ if TYPE_CHECKING:
 
 # the helper process: the lane tracker first (compiled at its import unless numba's cache has it;
 # it needs no kernel module, which the first process is still writing), a line on stdout when it
-# is in the cache, then the first answer's passes (``FIRST_ANSWER_PASSES``), another line, then,
-# told that the module is written, its share of the kernels (``kernels.compile_aside``)
+# is in the cache, then, told that the module is written, its share of the kernels
+# (``kernels.compile_aside``)
 _COMPILE_FOR_START = (
-    "import importlib, sys; from coopws.numerics import lanes; print('lanes', flush=True); "
-    "[importlib.import_module(m).compile_first_answer() for m in sys.argv[3:]]; "
-    "print('passes', flush=True); from coopws.numerics.kernels import compile_aside; "
+    "import sys; from coopws.numerics import lanes; print('lanes', flush=True); "
+    "from coopws.numerics.kernels import compile_aside; "
     "sys.stdin.readline() and compile_aside(sys.argv[1], sys.argv[2] == 'none')"
 )
 HELPER_TIMEOUT_S = 600
 LANE_TRACKER = "coopws.numerics.lanes"
-# modules whose ``compile_first_answer()`` compiles the small passes a first answer runs after its
-# solve (the duplicate test here; realness and joint limits, added by their stage on import): 0.9 s
-# of an empty cache's first use this process would compile after its kernels, the helper before
-FIRST_ANSWER_PASSES = ["coopws.numerics.solve"]
-
-
-def compile_with_first_use(module: str) -> None:
-    """Have a first use's helper also compile ``module``'s ``compile_first_answer()`` passes."""
-    if module not in FIRST_ANSWER_PASSES:
-        FIRST_ANSWER_PASSES.append(module)
 
 
 def prepare_first_use(system: PolynomialSystem) -> None:
     """Compile what a first use of ``system`` needs on two cores: a helper process compiles into
     numba's cache the lane tracker (unless ``make install`` put it there) while this process writes
-    the kernel module, then the first answer's passes (``FIRST_ANSWER_PASSES``), then for a
-    total-degree start the total-degree functions, then the parameter
+    the kernel module, then for a total-degree start the total-degree functions, then the parameter
     homotopy's from the last one back (``kernels.compile_aside``, each function compiled by one of
     the two processes only); this process meanwhile the parameter homotopy's from the first on
     and, for a total-degree start or a homotopy without lane steps, the scalar tracker. Then it
     waits for the lane tracker, takes what is left of the total-degree functions from the other end
-    (loading from the cache what the helper has finished), waits for the passes and stops the
-    helper. A start from a
+    (loading from the cache what the helper has finished) and stops the helper. A start from a
     witness or a sample within a root bound (``_solve_start``) runs no total-degree homotopy. Only
     for a system whose kernels are not compiled yet (``kernels.kernels_ready``), in a process that
     has not loaded the lane tracker: in one that has (a study, a server, a test run), the kernels
@@ -71,7 +58,6 @@ def prepare_first_use(system: PolynomialSystem) -> None:
             _COMPILE_FOR_START,
             str(path),
             "none" if no_total_degree else "total-degree",
-            *FIRST_ANSWER_PASSES,
         ],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
@@ -89,10 +75,10 @@ def prepare_first_use(system: PolynomialSystem) -> None:
         if not no_total_degree or kernels.param.steps.lanes is None:  # the scalar tracker's paths
             track_range.compile(TRACK_RANGE_SIG)
         # the lane tracker compiled here too would only double the helper's work
-        if not _said(helper, "lanes"):
+        ready = select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]
+        if not ready or helper.stdout.readline() != "lanes\n":
             print("coopws: the compiling helper process stopped early", file=sys.stderr)
         compile_aside(path, no_total_degree, from_the_end=True)
-        _said(helper, "passes")  # else this process compiles them as it needs them
     finally:  # an interrupt, or a helper past its time: nothing of it is needed any more
         helper.kill()
         helper.wait()
@@ -101,12 +87,6 @@ def prepare_first_use(system: PolynomialSystem) -> None:
         except BrokenPipeError:  # the line a helper that stopped early never read
             pass
         helper.stdout.close()
-
-
-def _said(helper: subprocess.Popen, line: str) -> bool:
-    """The helper's next stdout line is ``line`` (within HELPER_TIMEOUT_S)."""
-    ready = select.select([helper.stdout], [], [], HELPER_TIMEOUT_S)[0]
-    return bool(ready) and helper.stdout.readline() == line + "\n"
 
 
 # one arm of each kind whose shared kernels serve every arm of the kind (``systems.ik_system``):

@@ -160,12 +160,6 @@ def mark_duplicates(x: np.ndarray, codes: np.ndarray) -> None:
     over_ranges(_mark_duplicates, x.shape[0], x, codes, grain=TARGET_GRAIN)
 
 
-def compile_first_answer() -> None:
-    """Compile into numba's cache the duplicate test as every solve runs it (a first use's helper,
-    ``first_use.FIRST_ANSWER_PASSES``)."""
-    mark_duplicates(np.zeros((1, 2, 2), complex), np.zeros((1, 2), np.int64))
-
-
 class Solver:
     """Solves ``system`` at many real (or complex) parameter points by parameter homotopy."""
 
