@@ -266,11 +266,7 @@ def _best_start(system: PolynomialSystem, p_star, solutions, rng: np.random.Gene
     costs = [best[0]]
     homotopy = kernels_for(system).param
     for _ in range(START_CANDIDATES - 1):
-        p = (
-            system.witness(rng)[0]
-            if system.witness is not None
-            else random_point(rng, len(system.params))
-        )
+        p = generic_params(system, rng)
         moved, info = track(homotopy, solutions, np.concatenate([p_star, p])[None, :], LOOP_OPTIONS)
         regular = np.all(info[0, :, 0] == ReturnCode.SUCCESS)
         if not regular or distinct(moved[0]).size < solutions.shape[0]:
