@@ -385,3 +385,14 @@ def same_endpoint_sets(a, b) -> bool:
         if not (gap <= 1e-8 * (1 + np.abs(x).max(axis=1))).all():
             return False
     return True
+
+
+def without_systems(directory: Path, tmp_path: Path) -> Path:
+    """A copy of a written map or pose study whose metadata has no "systems", as an older coopws
+    wrote it."""
+    old = tmp_path / directory.name
+    shutil.copytree(directory, old)
+    meta = json.loads((old / "metadata.json").read_text())
+    del meta["systems"]
+    (old / "metadata.json").write_text(json.dumps(meta))
+    return old

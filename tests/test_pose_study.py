@@ -21,7 +21,7 @@ from coopws.report.site import build_site
 from coopws.study.pose_config import parse_pose_study
 from coopws.study.pose_study import pose_study
 
-from .support import KILL_BEFORE_RENAME, TINY_POSE_STUDY, study_toml
+from .support import KILL_BEFORE_RENAME, TINY_POSE_STUDY, study_toml, without_systems
 
 TINY = TINY_POSE_STUDY
 LAMS = (0.0, 1.0 / 3.0, 1.0)
@@ -192,14 +192,7 @@ def test_the_site_has_the_pose_study_pages(tiny, tmp_path):
 def test_a_study_written_before_studies_kept_their_systems_still_has_its_pages(tiny, tmp_path):
     """A pose study whose metadata has no "systems" (written by an older coopws): its measures
     page, without the systems' section."""
-    import shutil
-
-    _, directory = tiny
-    old = tmp_path / directory.name
-    shutil.copytree(directory, old)
-    meta = json.loads((old / "metadata.json").read_text())
-    del meta["systems"]
-    (old / "metadata.json").write_text(json.dumps(meta))
+    old = without_systems(tiny[1], tmp_path)
     measures = (build_site([old], tmp_path / "public") / "tiny-pose-pose-measures.html").read_text()
     assert "The best socket over" in measures and "Start-solve statistics" not in measures
 

@@ -25,7 +25,7 @@ from coopws.study.config import load_study
 from coopws.study.reach import ReachConfig, reach_map
 from coopws.study.run import precompute
 
-from .support import CHROMIUM_ARGS, chromium_or_skip
+from .support import CHROMIUM_ARGS, chromium_or_skip, without_systems
 
 PLANAR = """
 name = "planar2"
@@ -325,13 +325,7 @@ def test_reach_page_says_how_its_system_was_solved(site):
 def test_a_map_written_before_maps_kept_their_system_still_has_its_page(site, tmp_path):
     """A map whose metadata has no "systems" (written by an older coopws): its page, without the
     system's section."""
-    import json
-
-    old = tmp_path / site["reach"].name
-    shutil.copytree(site["reach"], old)
-    meta = json.loads((old / "metadata.json").read_text())
-    del meta["systems"]
-    (old / "metadata.json").write_text(json.dumps(meta))
+    old = without_systems(site["reach"], tmp_path)
     page = _text((build_site([old], tmp_path / "public") / "reach-ur5-pose.html").read_text())
     assert "reachability map" in page and "Start-solve statistics" not in page
 
