@@ -121,7 +121,8 @@ def _scalar(homotopy):
     "name, options, ending",
     [
         ("puma", TrackerOptions(), "AT_INFINITY"),  # the z axis: the growth test
-        ("puma", TrackerOptions(growth_norm=1e12), "DIVERGED"),  # the z axis without it
+        # the z axis without it, its paths stopped by max_norm before their steps shrink to min_step
+        ("puma", TrackerOptions(growth_norm=1e12, max_norm=1e5), "DIVERGED"),
         ("general 3R", TrackerOptions(), "SUCCESS"),
         ("puma", TrackerOptions(max_steps=6), "MAX_STEPS"),  # many paths end mid-chunk
         ("general 3R", TrackerOptions(min_step=0.05, initial_step=0.08), "MIN_STEP"),

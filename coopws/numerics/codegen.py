@@ -22,9 +22,10 @@ Where the factorisation is unrolled, the parameter homotopy also gets lane steps
 per lane in a loop over the LANES lanes of a lane block (``kernel_runtime.lane_layout``), which the
 compiler vectorises across paths; ``newton`` and ``endpoint`` go on from what one lane
 factorisation (``{prefix}_lanes_factor``) leaves in the block, so that code is compiled once. The
-lanes and the scalar steps do the same IEEE operations per path (no FMA contraction: the compiler
-fuses packed and scalar code differently), so a path's result does not depend on whether it ran
-in a lane.
+lanes and the scalar steps do the same IEEE operations per path, so a path's result does not depend
+on whether it ran in a lane: their products and the sums they feed are explicit fused multiply-adds
+(``fusion.fused``), as the compiler's own contraction would not be (it fuses packed and scalar code
+differently).
 
 The module is the same for every system of a structure (``coopws.numerics.structure``);
 ``coopws.numerics.kernels`` writes, loads and compiles it.
@@ -35,6 +36,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple
 
 from ..sourcedigest import source_digest
+from .fusion import fused
 from .homotopies import (
     SCALAR,
     Memory,
@@ -354,7 +356,7 @@ def _homotopy_source(parts: Parts, prefix: str, pairs: int) -> list[str]:
         functions = _dense_source(parts, prefix, full, zeros)
     out = []
     for _, lines in functions:
-        out += ["", "", "@numba.njit(cache=True, nogil=True, error_model='numpy')"] + lines
+        out += ["", "", "@numba.njit(cache=True, nogil=True, error_model='numpy')"] + fused(lines)
     signatures = [
         f"    {lines[0][4 : lines[0].index('(')]!r}: {sig}," for sig, lines in functions if sig
     ]
@@ -372,8 +374,8 @@ def kernel_source(system: PolynomialSystem) -> str:
         "import numba",
         "import numpy as np",
         "from coopws.numerics.kernel_runtime import CHORD_SIG, ENDPOINT_SIG, LANE_SIG, NEWTON_SIG,"
-        " dense_factor, dense_inverse_norm, dense_solve, dense_update, max_abs, scaled, select,"
-        " shifted",
+        " dense_factor, dense_inverse_norm, dense_solve, dense_update, fma, fmul, max_abs, scaled,"
+        " select, shifted",
     ]
     pairs = structure.system.pairs
     param, param_signatures = _homotopy_source(param_parts(structure), "param", pairs)

@@ -1,11 +1,12 @@
 """What the generated kernels call at run time, and the signatures the tracker calls them by: the
 branch-free ``select``, LU loops on a flat buffer for dense Jacobians, real-constant arithmetic on
-complex values. Compiled once (numba's disk cache); coopws.numerics.codegen writes the code that
-uses them."""
+complex values, fused multiply-adds (``fmul``, ``fma``). Compiled once (numba's disk cache);
+coopws.numerics.codegen writes the code that uses them."""
 
 from __future__ import annotations
 
 import numba
+from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
@@ -200,3 +201,63 @@ def _real_constant(name, op, both, doc):
 
 scaled = _real_constant("scaled", "fmul", True, "z c for a real constant c: two multiplications.")
 shifted = _real_constant("shifted", "fadd", False, "z + c for a real constant c: one addition.")
+
+
+def _parts(context, builder, ty, value):
+    """(real part, imaginary part or None) of a real or complex value, as doubles."""
+    if isinstance(ty, types.Complex):
+        z = context.make_complex(builder, ty, value=value)
+        return z.real, z.imag
+    return context.cast(builder, value, ty, types.float64), None
+
+
+def _fused(builder, a, b, acc):
+    """a b + acc rounded once (llvm.fma); a b alone where acc is None."""
+    if acc is None:
+        return builder.fmul(a, b)
+    d = ir.DoubleType()
+    fma_ = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+    return builder.call(fma_, [a, b, acc])
+
+
+def _product_sum(context, builder, signature, args):
+    """a b (+ c): each part's products fused one after the other into the sum, in this order:
+    Re = fma(Re a, Re b, fma(-Im a, Im b, Re c)), Im = fma(Re a, Im b, fma(Im a, Re b, Im c)),
+    the terms of real operands left out."""
+    (ar, ai), (br, bi) = (_parts(context, builder, t, v) for t, v in zip(signature.args[:2], args))
+    cr = ci = None
+    if len(args) == 3:
+        cr, ci = _parts(context, builder, signature.args[2], args[2])
+    re, im = cr, ci
+    if ai is not None and bi is not None:
+        re = _fused(builder, builder.fneg(ai), bi, re)
+    re = _fused(builder, ar, br, re)
+    if ai is not None:
+        im = _fused(builder, ai, br, im)
+    if bi is not None:
+        im = _fused(builder, ar, bi, im)
+    if not isinstance(signature.return_type, types.Complex):
+        return re
+    out = context.make_complex(builder, signature.return_type)
+    out.real = re
+    out.imag = ir.Constant(ir.DoubleType(), 0.0) if im is None else im
+    return out._getvalue()
+
+
+def _fused_type(*operands):
+    complex_ = any(isinstance(t, types.Complex) for t in operands)
+    return types.complex128 if complex_ else types.float64
+
+
+@intrinsic
+def fmul(typingctx, a, b):
+    """a b (real or complex), a complex part's two products in one fused multiply-add: the
+    generated kernels' products (``codegen._Fuse``), the same operations in scalar and packed
+    code, where the compiler's own contraction fuses them differently."""
+    return _fused_type(a, b)(a, b), _product_sum
+
+
+@intrinsic
+def fma(typingctx, a, b, c):
+    """a b + c (real or complex), every product fused into the sum (``_product_sum``)."""
+    return _fused_type(a, b, c)(a, b, c), _product_sum
