@@ -261,3 +261,13 @@ def test_the_reach_bounds_every_configuration_and_counts_the_base_offset():
     assert moved.reach() == pytest.approx(far, abs=1e-12)
     stretched = moved.fk(np.array([math.atan2(0.2, 0.5), 0.0]))
     assert np.linalg.norm(stretched) == pytest.approx(far, abs=1e-12)
+
+
+def test_a_built_in_robot_is_parsed_once_and_a_robot_file_at_every_load(tmp_path):
+    """Built-in robots cannot change while coopws runs; a user's file can, between two loads."""
+    assert load_robot("ur5-pose") is load_robot("ur5-pose")
+    arm = tmp_path / "arm.toml"
+    arm.write_text(PUMA_STANDARD)
+    first = load_robot(arm)
+    arm.write_text(PUMA_STANDARD.replace("a = 0.4318", "a = 0.5"))
+    assert load_robot(arm).fk(np.zeros(3))[0] != first.fk(np.zeros(3))[0]

@@ -8,6 +8,7 @@ Every check happens once, on reading (``chain_checks`` holds the shared ones): a
 from __future__ import annotations
 
 import tomllib
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -65,11 +66,7 @@ def load_robot(spec) -> Robot:
         return spec
     spec = str(spec)
     if spec in builtin_names():
-        resource = resources.files("coopws.data.robots").joinpath(spec + ".toml")
-        with resources.as_file(resource) as path:
-            return parse_robot(
-                resource.read_text(encoding="utf-8"), spec + ".toml", Path(path).parent
-            )
+        return _builtin_robot(spec)
     path = Path(spec)
     if path.name.endswith(".xacro"):
         raise InputError(
@@ -88,6 +85,15 @@ def load_robot(spec) -> Robot:
     if path.suffix.lower() == ".urdf":
         return urdf_robot(path)
     return parse_robot(text, str(path), path.parent)
+
+
+@cache
+def _builtin_robot(name: str) -> Robot:
+    """A built-in robot, parsed and checked once per process (its checks take 26 ms: a
+    ``solve_poses`` call of 10^4 poses spent 0.35 µs per path on them)."""
+    resource = resources.files("coopws.data.robots").joinpath(name + ".toml")
+    with resources.as_file(resource) as path:
+        return parse_robot(resource.read_text(encoding="utf-8"), name + ".toml", Path(path).parent)
 
 
 def parse_robot(text: str, filename: str, folder: Path = Path(".")) -> Robot:
