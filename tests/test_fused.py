@@ -56,11 +56,17 @@ def test_complex_products_fuse_each_part_in_the_documented_order():
         im = _round_sum(a.real, b.imag, _round((a.imag, b.real)))
         assert _fmul(a, b) == complex(re, im)
         assert _fma(a, b, c) == pytest.approx(a * b + c, rel=1e-15, abs=1e-15)
-        k = float(a.real)
+        k, k2 = float(a.real), float(b.imag)
         assert _fmul(k, b) == complex(_round((k, b.real)), _round((k, b.imag)))
+        assert _fmul(a, k) == complex(_round((a.real, k)), _round((a.imag, k)))
         assert _fma(k, b, c) == complex(
             _round_sum(k, b.real, c.real), _round_sum(k, b.imag, c.imag)
         )
+        assert _fma(a, k, c) == complex(
+            _round_sum(a.real, k, c.real), _round_sum(a.imag, k, c.imag)
+        )
+        assert _fma(k, k2, c) == complex(_round_sum(k, k2, c.real), c.imag)
+        assert isinstance(_fma(k, k2, c), complex) and isinstance(_fma(k, k2, 1.0), float)
         assert _fma(a, b, k) == complex(
             _round_sum(a.real, b.real, _round_sum(-a.imag, b.imag, k)),
             _round_sum(a.real, b.imag, _round((a.imag, b.real))),
@@ -87,3 +93,19 @@ def test_complex_products_fuse_each_part_in_the_documented_order():
 )
 def test_the_generator_writes_products_and_their_sums_as_fused_operations(line, expected):
     assert fused([line]) == [expected]
+
+
+def test_what_is_no_float_arithmetic_is_refused():
+    """Integers alone are index arithmetic, an array is no number: a generator bug that fused them
+    fails to compile rather than compute a float index or an array's first element."""
+    for args in ((2, 3), (np.ones(3), 2.0)):
+        with pytest.raises(numba.TypingError):
+            numba.njit(lambda a, b: fmul(a, b))(*args)
+    assert _fmul(2, 0.5) == 1.0
+
+
+@pytest.mark.parametrize("line", ["    x = a*b; y = c*d", "    acc += a*b", "    f(a*b)"])
+def test_a_line_with_a_product_it_cannot_fuse_is_refused(line):
+    """Left to the compiler, such a product would make the scalar and lane steps differ."""
+    with pytest.raises(ValueError, match="one assignment or return"):
+        fused([line])

@@ -41,8 +41,9 @@ def _call(name, *args):
 
 
 def fused(lines: list[str]) -> list[str]:
-    """Source lines with each assignment's and return's arithmetic fused (``_Fuse``); the other
-    lines (a loop's or a branch's head) as they are."""
+    """Source lines with each assignment's and return's arithmetic fused (``_Fuse``); lines without
+    a product, and a loop's or a branch's head, as they are; any other line with a product is
+    refused (ValueError)."""
     out = []
     for line in lines:
         body = line.lstrip()
@@ -50,11 +51,12 @@ def fused(lines: list[str]) -> list[str]:
             out.append(line)
             continue
         try:
-            statement = ast.parse(body).body[0]
+            statements = ast.parse(body).body
         except SyntaxError:  # the head of a block
             out.append(line)
             continue
-        if isinstance(statement, (ast.Assign, ast.Return)):
-            line = line[: len(line) - len(body)] + ast.unparse(_Fuse().visit(statement))
-        out.append(line)
+        if len(statements) != 1 or not isinstance(statements[0], (ast.Assign, ast.Return)):
+            # a product left to the compiler would make the scalar and lane steps differ
+            raise ValueError(f"a generated line fused can only be one assignment or return: {line}")
+        out.append(line[: len(line) - len(body)] + ast.unparse(_Fuse().visit(statements[0])))
     return out

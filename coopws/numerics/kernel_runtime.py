@@ -245,6 +245,14 @@ def _product_sum(context, builder, signature, args):
 
 
 def _fused_type(*operands):
+    """complex128 or float64; None (no typing: a generator bug fails to compile) for an operand
+    other than an integer, a float or a complex128, or for integers alone (index arithmetic)."""
+    if not all(
+        isinstance(t, (types.Integer, types.Float)) or t == types.complex128 for t in operands
+    ):
+        return None
+    if all(isinstance(t, types.Integer) for t in operands):
+        return None
     complex_ = any(isinstance(t, types.Complex) for t in operands)
     return types.complex128 if complex_ else types.float64
 
@@ -252,12 +260,14 @@ def _fused_type(*operands):
 @intrinsic
 def fmul(typingctx, a, b):
     """a b (real or complex), a complex part's two products in one fused multiply-add: the
-    generated kernels' products (``codegen._Fuse``), the same operations in scalar and packed
+    generated kernels' products (``fusion.fused``), the same operations in scalar and packed
     code, where the compiler's own contraction fuses them differently."""
-    return _fused_type(a, b)(a, b), _product_sum
+    result = _fused_type(a, b)
+    return (result(a, b), _product_sum) if result else None
 
 
 @intrinsic
 def fma(typingctx, a, b, c):
     """a b + c (real or complex), every product fused into the sum (``_product_sum``)."""
-    return _fused_type(a, b, c)(a, b, c), _product_sum
+    result = _fused_type(a, b, c)
+    return (result(a, b, c), _product_sum) if result else None
