@@ -104,6 +104,22 @@ def test_z_axis_has_no_finite_solution_and_no_failed_path(name):
     assert sol.counts.singular.tolist() == [0] * len(points)
 
 
+@pytest.mark.parametrize(
+    "name, point",
+    [("puma3", [0.0, -1.1102230246251565e-16, -0.7425]), ("ur5", [0.0, 0.0, 0.5839333333333333])],
+)
+def test_the_studies_z_axis_points_have_no_failed_path(name, point):
+    """A point of each paper-scale study's map on the z axis, solved with the studies' seed: one of
+    its paths reached t = 1 in about 20 steps at |x| ~ 2e8, beyond max_norm (DIVERGED, four failed
+    paths on the map) where its growth test had too little history; no finite solution is that far
+    (the PUMA's is 1e-16 off the axis: |c1| ~ d / rho ~ 1e15)."""
+    assert expected_m(name, point) == 0 and _finite_norm(name, point) > 1e14
+    sol = api.solve_points(name, [point], seed=1)
+    assert (sol.result.codes == ReturnCode.AT_INFINITY).all(), sol.result.code_counts()
+    assert sol.counts.no_finite.all() and sol.counts.failed.tolist() == [0]
+    assert sol.counts.m.tolist() == [0]
+
+
 @pytest.mark.parametrize("name", ["ur5", "puma3"])
 @pytest.mark.parametrize("offset", [1e-9, 1e-3, 0.05, 0.3])
 def test_near_the_z_axis_m_and_class_follow_the_closed_form(name, offset):

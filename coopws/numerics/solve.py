@@ -192,15 +192,20 @@ class Solver:
         data = path_rows(self.system, p_start, params)
         x, info = track(self.kernels.param, starts, data, options)
         codes = info[..., 0].astype(np.int64)
+        norm = np.abs(x).max(axis=-1)
         far = (
             np.isin(codes, (ReturnCode.MIN_STEP, ReturnCode.MAX_STEPS))
             & (info[..., 2] >= FAR_FAILURE_T)
-            & (np.abs(x).max(axis=-1) >= FAR_FAILURE_NORM)
+            & (norm >= FAR_FAILURE_NORM)
             # where every path leaves, whether the target has no finite solution is the growth
             # test's to say (AT_INFINITY)
             & np.any(codes == _SUCCESS, axis=1, keepdims=True)
         )
         codes[far] = ReturnCode.FAR_AWAY
+        # a path that reached t = 1 with its refined endpoint beyond max_norm ended at infinity,
+        # whatever its growth test had seen (one such path took 21 steps, BENCHMARKS.md session 23)
+        beyond = (codes == ReturnCode.DIVERGED) & (info[..., 2] >= 1.0) & (norm > options.max_norm)
+        codes[beyond & np.isfinite(norm)] = ReturnCode.AT_INFINITY
         if self.system.verify is not None:
             wrong = (codes == _SUCCESS) & ~self.system.verify(x, params)
             codes[wrong] = ReturnCode.RESIDUAL

@@ -42,7 +42,8 @@ class ReturnCode(IntEnum):
     DIVERGED = 4  # non-finite values or |x| beyond max_norm
     RESIDUAL = 5  # refined endpoint still has a large residual ("false success")
     # projective tracking: the homogenising coordinate went to 0; affine tracking: the path failed
-    # while its norm grew without bound as t -> 1 (the growth test, ``_at_infinity``)
+    # while its norm grew without bound as t -> 1 (the growth test, ``_at_infinity``), or it reached
+    # t = 1 beyond max_norm (set by the caller)
     AT_INFINITY = 6
     DUPLICATE = 7  # two paths ended at the same point (path jumping); set by the caller
     # stalled late (t >= 0.9) beyond |x| = 1e4 beside finite endpoints of its target: on its way to
