@@ -488,7 +488,8 @@ def test_a_duplicate_agrees_in_every_coordinate_and_nan_is_never_one():
 
 def test_a_stall_late_and_far_beside_finite_endpoints_is_far_away_else_a_failure():
     """FAR_AWAY: MIN_STEP or MAX_STEPS, at t >= 0.9, with |x| >= 1e4, at a target with a SUCCESS
-    path; short of any one condition the path keeps its failure code."""
+    path; short of any one condition the path keeps its failure code. AT_INFINITY: DIVERGED at
+    t = 1 beyond max_norm (1e8), with or without finite endpoints beside it."""
     solver = Solver(ik_system(PLANAR))
     ok, mins, maxs, div = (
         ReturnCode.SUCCESS,
@@ -503,6 +504,10 @@ def test_a_stall_late_and_far_beside_finite_endpoints_is_far_away_else_a_failure
         (ok, maxs, 0.95, 5e3, maxs),
         (mins, mins, 0.95, 1e5, mins),  # no finite endpoint beside it
         (ok, div, 0.95, 1e5, div),
+        (ok, div, 1.0, 2e8, ReturnCode.AT_INFINITY),
+        (div, div, 1.0, 2e8, ReturnCode.AT_INFINITY),
+        (ok, div, 0.95, 2e8, div),  # short of t = 1
+        (ok, div, 1.0, 1e5, div),  # within max_norm
     ]
     x = np.zeros((len(cases), 2, 4), complex)
     info = np.zeros((len(cases), 2, 5))
@@ -518,7 +523,9 @@ def test_a_stall_late_and_far_beside_finite_endpoints_is_far_away_else_a_failure
     params = np.tile([1.0, 1.0], (len(cases), 1))
     with pytest.MonkeyPatch.context() as m:
         m.setattr(solve, "track", fake_track)
-        _, codes, _ = solver._track(solver.start.p_star, solver.start.solutions, params, None)
+        _, codes, _ = solver._track(
+            solver.start.p_star, solver.start.solutions, params, solver.options
+        )
     assert codes[:, 1].tolist() == [int(c[-1]) for c in cases]
 
 
